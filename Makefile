@@ -1,0 +1,39 @@
+# tactilecli: two commands for a fresh machine.
+#   make demo   set up .venv, run the whole representation pipeline on the embedded default
+#   make test   set up .venv, run the test suite
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+DEMO_OUT ?= out/demo
+JOBS ?= $(shell nproc 2>/dev/null || echo 2)
+
+export MUJOCO_GL ?= egl
+export HF_HUB_OFFLINE := 1
+export TRANSFORMERS_OFFLINE := 1
+
+.PHONY: venv demo test bench clean
+
+venv: $(STAMP)
+
+# torch first, pinned to the CPU build that lies on this machine's disk: a bare `torch`
+# requirement would pull a multi-GB CUDA build. pyproject.toml does not pin it.
+$(STAMP): pyproject.toml
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet torch==2.13.0
+	$(PY) -m pip install --quiet -e '.[test]'
+	@touch $(STAMP)
+
+demo: venv
+	$(VENV)/bin/tactilecli demo --out $(DEMO_OUT) --jobs $(JOBS)
+
+test: venv
+	$(PY) -m pytest -n $(JOBS) --dist loadgroup -q
+
+bench: venv
+	@for b in benchmarks/bench_*.py; do echo "== $$b"; $(PY) $$b || exit 1; done
+
+clean:
+	rm -rf $(VENV) out .pytest_cache .hypothesis

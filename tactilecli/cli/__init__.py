@@ -1,0 +1,1 @@
+"""The command-line shell over the library: parsing, progress, exit codes only."""

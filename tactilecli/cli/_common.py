@@ -1,0 +1,128 @@
+"""What every command shares: one error boundary, JSON output, Rich consoles, progress bars.
+
+Conventions (see docs/architecture.md):
+
+- Human text goes to stderr (``console``); with ``--json`` a command prints exactly one JSON
+  document on stdout (``emit_json``) and nothing else there.
+- A :class:`~tactilecli.errors.TactileError` becomes one red line ``error: <message>`` on
+  stderr and exit code 1. With the global ``--debug`` flag the traceback is shown too.
+- Ctrl-C exits with code 130 after the library has finalised what it was writing.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import math
+import sys
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any, TypeVar
+
+import typer
+from rich.console import Console
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    TextColumn,
+    TimeElapsedColumn,
+    TimeRemainingColumn,
+)
+
+from tactilecli.errors import TactileError
+
+__all__ = ["STATE", "cli_command", "console", "emit_json", "progress_bar", "to_jsonable"]
+
+#: Human-facing output: always stderr, so stdout stays clean for ``--json``.
+console = Console(stderr=True, highlight=False)
+
+
+class _State:
+    debug: bool = False
+
+
+STATE = _State()
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def cli_command(fn: F) -> F:
+    """Wrap a Typer command so that toolkit errors become one clear line and exit code 1."""
+
+    @functools.wraps(fn)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        try:
+            return fn(*args, **kwargs)
+        except TactileError as exc:
+            if STATE.debug:
+                console.print_exception()
+            console.print(f"[bold red]error:[/] {exc}", markup=True, soft_wrap=True)
+            raise typer.Exit(1) from None
+        except KeyboardInterrupt:
+            console.print("[yellow]interrupted[/]")
+            raise typer.Exit(130) from None
+
+    return wrapper  # type: ignore[return-value]
+
+
+def to_jsonable(obj: Any) -> Any:
+    """Convert numpy scalars/arrays, Paths, dataclasses and NaN into plain JSON values."""
+    import dataclasses
+
+    import numpy as np
+
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return to_jsonable(dataclasses.asdict(obj))
+    if isinstance(obj, dict):
+        return {str(k): to_jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [to_jsonable(v) for v in obj]
+    if isinstance(obj, Path):
+        return str(obj)
+    if isinstance(obj, np.ndarray):
+        return to_jsonable(obj.tolist())
+    if isinstance(obj, np.generic):
+        return to_jsonable(obj.item())
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    if hasattr(obj, "value") and type(obj).__module__ != "builtins" and hasattr(type(obj), "__members__"):
+        return obj.value
+    return obj
+
+
+def emit_json(doc: Any) -> None:
+    """Print one JSON document on stdout."""
+    sys.stdout.write(json.dumps(to_jsonable(doc), indent=2, sort_keys=False) + "\n")
+    sys.stdout.flush()
+
+
+@contextmanager
+def progress_bar(description: str, total: float | None, *, disable: bool = False) -> Iterator[Callable[..., None]]:
+    """A Rich progress bar on stderr; yields ``advance(n=1, **fields)``.
+
+    ``fields`` may carry ``status=...`` text shown after the bar (loss, accuracy).
+    """
+    progress = Progress(
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+        TextColumn("{task.fields[status]}"),
+        console=console,
+        transient=False,
+        disable=disable,
+    )
+    with progress:
+        task = progress.add_task(description, total=total, status="")
+
+        def advance(n: float = 1, **fields: Any) -> None:
+            status = fields.pop("status", None)
+            if status is not None:
+                progress.update(task, advance=n, status=str(status))
+            else:
+                progress.update(task, advance=n)
+
+        yield advance

@@ -1,0 +1,1 @@
+"""Robot and microphone adapters, the EP scheduler and the capture session."""
