@@ -16,7 +16,8 @@ from tactilecli.cli._common import STATE
 
 #: Command modules under ``tactilecli.cli``, in help order.
 COMMAND_MODULES: tuple[str, ...] = (
-    "ingest",     # ingest, inspect
+    "inspect",    # inspect
+    "ingest",     # ingest
     "world",      # capture, world catalogue|benchmark|listen
     "rep",        # train-rep, evaluate, decode, embed, experiment
     "report",     # report, demo
