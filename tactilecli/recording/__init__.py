@@ -1,1 +1,22 @@
-"""tactilecli.recording"""
+"""tactilecli.recording: the toolkit's recording format, its writer and readers of user logs."""
+
+from tactilecli.recording.reader import read_recording
+from tactilecli.recording.topicmap import BUILTIN_MAPS, StreamSource, TopicMap, load_topic_map
+from tactilecli.recording.types import AudioChunks, EpEvent, JointSeries, Recording, TimeSeries
+from tactilecli.recording.writer import COMPRESSIONS, TOPICS, RecordingWriter
+
+__all__ = [
+    "BUILTIN_MAPS",
+    "COMPRESSIONS",
+    "TOPICS",
+    "AudioChunks",
+    "EpEvent",
+    "JointSeries",
+    "Recording",
+    "RecordingWriter",
+    "StreamSource",
+    "TimeSeries",
+    "TopicMap",
+    "load_topic_map",
+    "read_recording",
+]

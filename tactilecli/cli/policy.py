@@ -1,0 +1,148 @@
+"""``train-policy``, ``evaluate-policy`` and ``policy-experiment``: the context-aware ACT policy."""
+
+from __future__ import annotations
+
+from enum import Enum
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from tactilecli.cli._common import cli_command, console, emit_json, progress_bar
+from tactilecli.errors import ConfigError
+from tactilecli.policy.act.configuration import PRESETS, ContextKind
+
+__all__ = ["parse_seeds", "register"]
+
+
+class ObjectSplit(str, Enum):
+    seen = "seen"
+    unseen = "unseen"
+
+
+
+
+def parse_seeds(text: str) -> list[int]:
+    """``"0-7"`` -> [0..7]; ``"0,3,5"`` -> [0, 3, 5]; ranges and lists combine (``"0-2,7"``)."""
+    seeds: list[int] = []
+    try:
+        for part in text.split(","):
+            part = part.strip()
+            if "-" in part:
+                lo, hi = (int(p) for p in part.split("-", 1))
+                if hi < lo:
+                    raise ValueError
+                seeds.extend(range(lo, hi + 1))
+            elif part:
+                seeds.append(int(part))
+    except ValueError:
+        raise ConfigError(f"--seeds {text!r}: expected a list like 0-7 or 0,2,5 (non-negative, ranges ascending)") from None
+    if not seeds or any(s < 0 for s in seeds):
+        raise ConfigError(f"--seeds {text!r}: expected at least one non-negative seed")
+    return sorted(set(seeds))
+
+
+def _train_overrides(epochs: int | None, batch_size: int | None, vibro: bool, bf16: bool) -> dict[str, dict[str, Any]]:
+    train: dict[str, Any] = {}
+    if epochs is not None:
+        train["epochs"] = epochs
+    if batch_size is not None:
+        train["batch_size"] = batch_size
+    if bf16:
+        train["bf16"] = True
+    return {"model": {"use_vibro": vibro}, "train": train}
+
+
+def train_policy_cmd(
+    dataset: Annotated[Path, typer.Argument(help="Demonstration dataset (tactilecli ingest-demos).")],
+    context: Annotated[ContextKind, typer.Option("--context", help="Object context the policy is conditioned on.")],
+    out: Annotated[Path, typer.Option("--out", help="Run folder to create (or resume).")],
+    rep: Annotated[Path | None, typer.Option("--rep", help="Representation run (train-rep) that gives the context.")] = None,
+    preset: Annotated[str, typer.Option("--preset", help=f"Model/training preset: {', '.join(PRESETS)}.")] = "cpu",
+    epochs: Annotated[int | None, typer.Option("--epochs", min=1, help="Override the preset's epochs.")] = None,
+    batch_size: Annotated[int | None, typer.Option("--batch-size", min=1, help="Override the batch size (32).")] = None,
+    vibro: Annotated[bool, typer.Option("--vibro/--no-vibro", help="Use the online vibrotactile token (vision + tactile).")] = True,
+    bf16: Annotated[bool, typer.Option("--bf16", help="Autocast the forward pass to bfloat16.")] = False,
+    resume: Annotated[bool, typer.Option("--resume", help="Continue from RUN/checkpoints/last.*.")] = False,
+    seed: Annotated[int, typer.Option("--seed", min=0)] = 0,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the metrics as JSON on stdout.")] = False,
+) -> None:
+    """Train the context-aware ACT policy on demonstrations."""
+    from tactilecli.policy import train_policy
+
+    if preset not in PRESETS:
+        raise ConfigError(f"--preset {preset!r}: expected one of {', '.join(PRESETS)}")
+    with progress_bar("train-policy", None) as advance:
+        state = {"done": 0}
+
+        def on_progress(done: int, total: int | None, status: str) -> None:
+            advance(done - state["done"], status=status)
+            state["done"] = done
+
+        metrics = train_policy(dataset, out, context=context, rep=rep, preset=preset, seed=seed,
+                               overrides=_train_overrides(epochs, batch_size, vibro, bf16), resume=resume,
+                               on_progress=on_progress)
+    last = metrics["epochs"][-1] if metrics["epochs"] else {}
+    console.print(f"policy run {out}: {len(metrics['epochs'])} epochs, loss {last.get('loss', float('nan')):.4f}, "
+                  f"val L1 {last.get('val_l1') if last.get('val_l1') is not None else float('nan'):.4f}")
+    if json_out:
+        emit_json(metrics)
+
+
+def evaluate_policy_cmd(
+    run: Annotated[Path, typer.Argument(help="Policy run (train-policy --out).")],
+    task: Annotated[str, typer.Argument(help="Task scene, e.g. rearrange, pour, open_box.")],
+    episodes: Annotated[int, typer.Option("--episodes", min=1, help="Rollout episodes.")] = 10,
+    objects: Annotated[ObjectSplit, typer.Option("--objects", help="Objects seen in the demos, or unseen ones.")] = ObjectSplit.seen,
+    rep: Annotated[Path | None, typer.Option("--rep", help="Representation run (default: the one the policy trained with).")] = None,
+    seed: Annotated[int, typer.Option("--seed", min=0)] = 0,
+    temporal_ensemble: Annotated[float | None, typer.Option("--temporal-ensemble", min=0.0, help="ACT temporal ensembling coefficient m (query every step).")] = None,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the evaluation as JSON on stdout.")] = False,
+) -> None:
+    """Closed-loop rollouts of a policy in a task scene: decision and overall success."""
+    from tactilecli.policy import evaluate_policy
+
+    with progress_bar("evaluate-policy", episodes) as advance:
+        doc = evaluate_policy(run, task, episodes=episodes, objects=objects.value, seed=seed, rep=rep,
+                              temporal_ensemble_coeff=temporal_ensemble,
+                              on_progress=lambda done, total, status: advance(1, status=status))
+    d, o = doc["decision"], doc["overall"]
+    console.print(f"{task} ({objects.value}, context {doc['context']}): decision {d['success']}/{d['total']} "
+                  f"({d['rate']}), overall {o['success']}/{o['total']} ({o['rate']}) -> "
+                  f"{run / 'rollouts' / (task + '-' + objects.value + '.json')}")
+    if json_out:
+        emit_json(doc)
+
+
+def policy_experiment_cmd(
+    task: Annotated[str, typer.Argument(help="Task scene.")],
+    dataset: Annotated[Path, typer.Argument(help="Demonstration dataset.")],
+    seeds: Annotated[str, typer.Option("--seeds", help="Seeds, e.g. 0-7 or 0,2,5.")],
+    out: Annotated[Path, typer.Option("--out", help="Experiment folder.")],
+    rep: Annotated[Path | None, typer.Option("--rep", help="Representation run for tactile/text contexts.")] = None,
+    ce_rep: Annotated[Path | None, typer.Option("--ce-rep", help="CE-baseline run: adds the one-hot configuration.")] = None,
+    preset: Annotated[str, typer.Option("--preset")] = "cpu",
+    episodes: Annotated[int, typer.Option("--episodes", min=1)] = 10,
+    epochs: Annotated[int | None, typer.Option("--epochs", min=1)] = None,
+    variants: Annotated[str | None, typer.Option("--variants", help="Comma-separated subset of the configurations.")] = None,
+    json_out: Annotated[bool, typer.Option("--json")] = False,
+) -> None:
+    """Train and evaluate the paper's six policy configurations over seeds."""
+    from tactilecli.policy import run_policy_experiment
+
+    seed_list = parse_seeds(seeds)
+    overrides = {"train": {"epochs": epochs}} if epochs else None
+    names = [v.strip() for v in variants.split(",") if v.strip()] if variants else None
+    with progress_bar("policy-experiment", None) as advance:
+        doc = run_policy_experiment(task, dataset, out, seeds=seed_list, rep=rep, ce_rep=ce_rep, preset=preset,
+                                    episodes=episodes, overrides=overrides, variants=names,
+                                    on_progress=lambda done, total, status: advance(1, status=status))
+    console.print(f"experiment {out}: {len(doc['variants'])} configurations x {len(seed_list)} seeds -> {out / 'table.md'}")
+    if json_out:
+        emit_json(doc)
+
+
+def register(app: typer.Typer, groups: dict[str, typer.Typer]) -> None:
+    app.command("train-policy")(cli_command(train_policy_cmd))
+    app.command("evaluate-policy")(cli_command(evaluate_policy_cmd))
+    app.command("policy-experiment")(cli_command(policy_experiment_cmd))

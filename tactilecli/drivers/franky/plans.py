@@ -1,0 +1,291 @@
+"""EPs as robot motions: a pure planner from a :class:`Procedure` to motion steps.
+
+No robot library is imported here, so plans (and their safety checks) are tested without one.
+The six EPs of the paper (section 3, Appendix table ``random-parameter``) become:
+
+========== ==================================================================================
+swing      joint 6 (wrist pitch) sweeps ``amplitude_deg`` peak to peak about its start angle;
+           one back-and-forth cycle per ``period_s``, ``repetitions`` cycles. The held object
+           swings like a pendulum.
+shake      the same on joint 7 (wrist roll, about the gripper axis): fast twists.
+tap_table  from ``lift_m`` above the table (where the schedule's transit left it): down to
+           ``press_m`` below contact and back up, one tap per ``period_s``.
+tap_cavity the same above the ceramic surface.
+squeeze    the gripper closes ``squeeze_m`` further with ``grasp_force_n`` and reopens to the
+           holding width, one squeeze per ``period_s``.
+slide      resting on the table, pressed ``press_m`` into it: slide ``slide_m`` along +x and
+           back, one cycle per ``period_s``.
+transit    the schedule's ``motion``: ``approach``/``move``/``retreat`` go to station ``to`` at
+           ``height_m`` (object bottom above the station's surface; ``retreat`` lifts the
+           open hand to the carry height), ``grasp``/``release`` close/open the gripper,
+           ``pause`` holds; then the arm holds until ``duration_s`` has passed.
+========== ==================================================================================
+
+Periods follow the schedule (``duration_s = period_s * repetitions``): one period is one
+cycle. The paper gives amplitude and period ranges but not the motion that realises them, so
+the joints and axes above are this driver's choice. Read this way, part of the paper's shake
+range (20-30 deg in 0.35-0.5 s) needs more than an FR3 wrist joint's 20 rad/s^2: the safety
+check refuses such a shake before the arm moves (docs/hardware.md lists what passes).
+
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+from tactilecli.drivers.base import Procedure
+from tactilecli.drivers.safety import SafetyLimits
+from tactilecli.errors import ConfigError
+from tactilecli.labels import EP, TRANSIT
+
+__all__ = [
+    "CartesianPath",
+    "EP_DEFAULTS",
+    "Gripper",
+    "Hold",
+    "JointSweep",
+    "MoveTo",
+    "Squeeze",
+    "Step",
+    "check_plan",
+    "plan_procedure",
+]
+
+XYZ = tuple[float, float, float]
+
+#: Height of the object above a station's surface while carried or after ``retreat`` (m).
+CARRY_HEIGHT_M = 0.15
+
+
+@dataclass(frozen=True)
+class JointSweep:
+    """Oscillate one joint about its current angle: ±amplitude/2, ``cycles`` back-and-forth."""
+
+    joint: int  # 0-based
+    amplitude_rad: float  # peak to peak
+    cycle_s: float  # one back-and-forth cycle
+    cycles: int
+
+    def waypoints(self) -> list[tuple[float, float]]:
+        """(offset from the start angle in rad, minimum time in s) in order; ends at the start."""
+        half, stroke = self.amplitude_rad / 2.0, self.cycle_s / 2.0
+        out = [(half, stroke / 2.0)]
+        for k in range(self.cycles):
+            out.append((-half, stroke))
+            out.append((half, stroke) if k < self.cycles - 1 else (0.0, stroke / 2.0))
+        return out
+
+
+@dataclass(frozen=True)
+class CartesianPath:
+    """Straight moves through end-effector offsets from the start position, orientation kept.
+
+    ``waypoints``: ((dx, dy, dz) in m, minimum time in s) in order.
+    """
+
+    waypoints: tuple[tuple[XYZ, float], ...]
+
+    def strokes(self) -> list[tuple[float, float]]:
+        """(length in m, minimum time in s) of each straight stroke."""
+        out, prev = [], (0.0, 0.0, 0.0)
+        for off, t in self.waypoints:
+            out.append((math.dist(prev, off), t))
+            prev = off
+        return out
+
+
+@dataclass(frozen=True)
+class Squeeze:
+    """Close the gripper ``depth_m`` below its holding width with ``force_n``, then reopen."""
+
+    depth_m: float
+    force_n: float
+    cycles: int
+    cycle_s: float
+    speed_m_s: float = 0.05
+
+
+@dataclass(frozen=True)
+class MoveTo:
+    """Move to station ``station`` with the object bottom ``height_m`` above its surface.
+
+    A joint-space station (``q``) ignores ``height_m``. ``via_hover``: pass the carry height
+    above the target first (an approach from above).
+    """
+
+    station: str
+    height_m: float = 0.0
+    via_hover: bool = False
+
+
+@dataclass(frozen=True)
+class Gripper:
+    """Open the hand, or close it on the object with the holding force."""
+
+    action: str  # "open" | "close"
+
+
+@dataclass(frozen=True)
+class Hold:
+    """Hold still (state keeps being published) until the procedure has lasted ``until_s``."""
+
+    until_s: float
+
+
+Step = JointSweep | CartesianPath | Squeeze | MoveTo | Gripper | Hold
+
+#: Defaults for parameters a hand-made schedule may omit: the middle of the paper's ranges.
+EP_DEFAULTS: dict[str, dict[str, float]] = {
+    EP.swing.value: {"amplitude_deg": 24.0, "period_s": 0.9, "repetitions": 3},
+    EP.shake.value: {"amplitude_deg": 20.0, "period_s": 0.5, "repetitions": 4},
+    EP.tap_table.value: {"lift_m": 0.02, "period_s": 0.5, "repetitions": 5, "press_m": 0.002},
+    EP.tap_cavity.value: {"lift_m": 0.0315, "period_s": 0.5, "repetitions": 6, "press_m": 0.002},
+    EP.squeeze.value: {"grasp_force_n": 0.1, "squeeze_m": 0.008, "period_s": 3.0, "repetitions": 3},
+    EP.slide.value: {"slide_m": 0.065, "period_s": 1.9, "repetitions": 3, "press_m": 0.003},
+    TRANSIT: {"duration_s": 0.0, "height_m": 0.0},
+}
+
+_MOTIONS = ("approach", "grasp", "move", "pause", "release", "retreat")
+
+
+def _num(proc: Procedure, key: str, *, lo: float = 0.0, hi: float = math.inf, integer: bool = False) -> float:
+    defaults = EP_DEFAULTS.get(proc.ep, {})
+    value = proc.params.get(key, defaults.get(key))
+    what = f"procedure {proc.index} ({proc.ep}): {key}"
+    if value is None:
+        raise ConfigError(f"{what}: missing (expected a number)")
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ConfigError(f"{what}: {value!r} (expected a finite number)")
+    if integer and float(value) != int(value):
+        raise ConfigError(f"{what}: {value!r} (expected a whole number)")
+    if not lo <= value <= hi:
+        raise ConfigError(f"{what}: {value!r} (expected {lo} <= value <= {hi})")
+    return float(value)
+
+
+def _transit(proc: Procedure) -> list[Step]:
+    motion = proc.params.get("motion", "pause")
+    if motion not in _MOTIONS:
+        raise ConfigError(f"procedure {proc.index} (transit): motion={motion!r} (expected one of {', '.join(_MOTIONS)})")
+    to = proc.params.get("to")
+    if to is not None and (not isinstance(to, str) or not to):
+        raise ConfigError(f"procedure {proc.index} (transit): to={to!r} (expected a station name)")
+    height = _num(proc, "height_m", lo=-0.05, hi=1.0)
+    steps: list[Step] = []
+    if motion in ("approach", "move", "retreat"):
+        if to is None:
+            raise ConfigError(f"procedure {proc.index} (transit {motion}): 'to' missing (expected a station name)")
+        if motion == "retreat":
+            steps.append(MoveTo(to, max(height, CARRY_HEIGHT_M)))
+        else:
+            steps.append(MoveTo(to, height, via_hover=motion == "approach"))
+    gripper = proc.params.get("gripper")
+    if motion == "grasp" or (motion == "approach" and gripper == "open"):
+        steps.insert(0 if motion == "approach" else len(steps), Gripper("close" if motion == "grasp" else "open"))
+    elif motion == "release":
+        steps.append(Gripper("open"))
+    steps.append(Hold(_num(proc, "duration_s", hi=3600.0)))
+    return steps
+
+
+def plan_procedure(proc: Procedure) -> list[Step]:
+    """The motion steps of one procedure. Raises ConfigError for a bad or unknown parameter."""
+    if proc.ep == TRANSIT:
+        return _transit(proc)
+    if proc.ep not in EP_DEFAULTS:
+        raise ConfigError(
+            f"procedure {proc.index}: ep {proc.ep!r} (expected one of {', '.join(e.value for e in EP)} or {TRANSIT})"
+        )
+    reps = int(_num(proc, "repetitions", lo=1, hi=50, integer=True))
+    period = _num(proc, "period_s", lo=0.05, hi=60.0)
+    steps: list[Step]
+    if proc.ep in (EP.swing.value, EP.shake.value):
+        amp = math.radians(_num(proc, "amplitude_deg", hi=90.0))
+        steps = [JointSweep(joint=5 if proc.ep == EP.swing.value else 6, amplitude_rad=amp, cycle_s=period, cycles=reps)]
+    elif proc.ep in (EP.tap_table.value, EP.tap_cavity.value):
+        lift = _num(proc, "lift_m", hi=0.2)
+        press = _num(proc, "press_m", hi=0.02)
+        wps: list[tuple[XYZ, float]] = []
+        for _ in range(reps):
+            wps += [((0.0, 0.0, -(lift + press)), period / 2.0), ((0.0, 0.0, 0.0), period / 2.0)]
+        steps = [CartesianPath(tuple(wps))]
+    elif proc.ep == EP.slide.value:
+        dist = _num(proc, "slide_m", hi=0.3)
+        press = _num(proc, "press_m", hi=0.02)
+        settle = min(0.2, period / 4.0)
+        wps = [((0.0, 0.0, -press), settle)]
+        for _ in range(reps):
+            wps += [((dist, 0.0, -press), period / 2.0), ((0.0, 0.0, -press), period / 2.0)]
+        wps.append(((0.0, 0.0, 0.0), settle))
+        steps = [CartesianPath(tuple(wps))]
+    else:  # squeeze
+        force = _num(proc, "grasp_force_n", hi=1000.0)
+        depth = _num(proc, "squeeze_m", hi=0.08)
+        steps = [Squeeze(depth_m=depth, force_n=force, cycles=reps, cycle_s=period)]
+    if "duration_s" in proc.params:
+        steps.append(Hold(_num(proc, "duration_s", hi=3600.0)))
+    return steps
+
+
+def station_target(station_xyz: XYZ | None, height_m: float) -> XYZ | None:
+    if station_xyz is None:
+        return None
+    return (station_xyz[0], station_xyz[1], station_xyz[2] + height_m)
+
+
+def check_plan(
+    proc: Procedure,
+    steps: list[Step],
+    limits: SafetyLimits,
+    *,
+    q_now: list[float] | None,
+    station_xyz: Mapping[str, XYZ | None],
+    xyz_now: XYZ | None,
+) -> XYZ | None:
+    """Refuse (SafetyError) a plan that exceeds ``limits``; nothing has moved yet.
+
+    ``q_now``: joints (rad) at the start, when known, for sweep joint ranges. ``station_xyz``:
+    each station's end-effector position when the object rests on its surface (joint-space
+    stations: None). ``xyz_now``: the end effector at the start. Returns the end position.
+    """
+    what = f"procedure {proc.index} ({proc.ep})"
+    xyz = xyz_now
+    for step in steps:
+        if isinstance(step, MoveTo):
+            if step.station not in station_xyz:
+                raise ConfigError(
+                    f"{what}: station {step.station!r} is not configured (expected one of {', '.join(sorted(station_xyz))})"
+                )
+            xyz = station_target(station_xyz[step.station], step.height_m)
+            if xyz is not None:
+                limits.check_workspace(f"{what}: move to {step.station} at {step.height_m:.3f} m", xyz)
+                if step.via_hover:
+                    hover = station_target(station_xyz[step.station], CARRY_HEIGHT_M)
+                    assert hover is not None
+                    limits.check_workspace(f"{what}: approach over {step.station}", hover)
+        elif isinstance(step, JointSweep):
+            prev = 0.0
+            for off, t in step.waypoints():
+                limits.check_joint_stroke(what, step.joint, off - prev, t)
+                prev = off
+            if q_now is not None:
+                for sign in (-1.0, 1.0):
+                    q = list(q_now)
+                    q[step.joint] += sign * step.amplitude_rad / 2.0
+                    limits.check_joints(what, q)
+        elif isinstance(step, CartesianPath):
+            for length, t in step.strokes():
+                limits.check_cartesian_stroke(what, length, t)
+            if xyz is not None:
+                for off, _ in step.waypoints:
+                    limits.check_workspace(what, [a + b for a, b in zip(xyz, off)])
+        elif isinstance(step, Squeeze):
+            limits.check_force(what, "grasp_force_n", step.force_n, grasp=True)
+            if 2.0 * step.depth_m / step.speed_m_s > step.cycle_s + 1e-9:
+                raise ConfigError(
+                    f"{what}: squeeze_m={step.depth_m} at {step.speed_m_s} m/s cannot close and reopen within "
+                    f"period_s={step.cycle_s} (expected period_s >= {2 * step.depth_m / step.speed_m_s:.3f})"
+                )
+    return xyz

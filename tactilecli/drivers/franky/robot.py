@@ -1,0 +1,461 @@
+"""The :class:`~tactilecli.drivers.base.Robot` protocol on franky (libfranka): a real FR3/Panda.
+
+State is read at the robot's control rate (1 kHz, franky's motion callback, or the robot state
+between motions) and published at ``publish_hz`` (100 Hz): ``/franka/joint_states`` (7 arm
+joints + ``fr3_finger_joint1`` = half the gripper width), ``/franka/ee_wrench`` (libfranka's
+``O_F_ext_hat_K``, base frame, the mean of the 1 kHz samples since the last message: a boxcar
+against aliasing) and ``/franka/ee_velocity`` (``J(q) dq`` at the end effector from the robot's
+own model, base frame).
+
+Clock: ``clock_ns`` is the robot's own time (``RobotState.time``, 1 ms resolution) plus the UNIX
+time at connect, so stamps are absolute and follow the robot, not the host.
+
+Threads: franky runs motions in its control thread; the callback only appends states to a list
+under a lock. ``execute`` (the session's thread) waits on the motion in 10 ms slices and
+publishes, so the sink is called from one thread only.
+"""
+
+from __future__ import annotations
+
+import ipaddress
+import json
+import threading
+import time
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from tactilecli.drivers.base import Procedure, StateSink
+from tactilecli.drivers.franky.config import FrankyConfig
+from tactilecli.drivers.franky.plans import (
+    CARRY_HEIGHT_M,
+    CartesianPath,
+    Gripper,
+    Hold,
+    JointSweep,
+    MoveTo,
+    Squeeze,
+    Step,
+    check_plan,
+    plan_procedure,
+    station_target,
+)
+from tactilecli.errors import DriverError
+
+__all__ = ["ARM_JOINTS", "FINGER_JOINT", "FrankyRobot", "JOINT_NAMES"]
+
+ARM_JOINTS: tuple[str, ...] = tuple(f"fr3_joint{i}" for i in range(1, 8))
+FINGER_JOINT = "fr3_finger_joint1"
+JOINT_NAMES: tuple[str, ...] = (*ARM_JOINTS, FINGER_JOINT)
+
+
+def _is_loopback(host: str) -> bool:
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return host == "localhost"
+
+
+def _import_franky() -> Any:
+    try:
+        import franky
+    except ImportError as exc:  # pragma: no cover - franky-control is a dependency
+        raise DriverError(f"franky driver: cannot import franky ({exc}); install franky-control") from exc
+    return franky
+
+
+class _Publisher:
+    """Decimates 1 kHz robot states to the publishing rate and writes them to a sink."""
+
+    def __init__(self, robot: FrankyRobot, sink: StateSink) -> None:
+        self.robot = robot
+        self.sink = sink
+        self.period_ns = int(round(1e9 / robot.config.publish_hz))
+        self.next_ns: int | None = robot._next_publish_ns
+        self.f_sum = np.zeros(6)
+        self.f_n = 0
+        self.last_ms = -1
+
+    def feed(self, states: Sequence[Any]) -> None:
+        for state in states:
+            ms = int(state.time.to_msec())
+            if ms <= self.last_ms:
+                continue
+            self.last_ms = ms
+            self.f_sum += np.asarray(state.O_F_ext_hat_K, dtype=np.float64)
+            self.f_n += 1
+            t_ns = self.robot._epoch_ns + ms * 1_000_000
+            if self.next_ns is None or t_ns >= self.next_ns:
+                self._publish(t_ns, state)
+                base = t_ns if self.next_ns is None else self.next_ns
+                self.next_ns = base + self.period_ns * max(1, (t_ns - base) // self.period_ns + 1)
+        self.robot._next_publish_ns = self.next_ns
+
+    def _publish(self, t_ns: int, state: Any) -> None:
+        q = np.asarray(state.q, dtype=np.float64)
+        dq = np.asarray(state.dq, dtype=np.float64)
+        tau = np.asarray(state.tau_J, dtype=np.float64)
+        half_width = self.robot._gripper_width() / 2.0
+        self.sink.joint_state(
+            t_ns, JOINT_NAMES, [*q.tolist(), half_width], [*dq.tolist(), 0.0], [*tau.tolist(), 0.0]
+        )
+        f = self.f_sum / max(self.f_n, 1)
+        self.f_sum[:] = 0.0
+        self.f_n = 0
+        self.sink.wrench(t_ns, f[:3].tolist(), f[3:].tolist())
+        twist = self.robot._ee_twist(state)
+        self.sink.twist(t_ns, twist[:3].tolist(), twist[3:].tolist())
+        self.robot._on_published(t_ns, state)
+
+
+class FrankyRobot:
+    """A Franka arm with a Franka Hand, driven through franky.
+
+    ``host``: the FCI address (the robot's control-box IP, or a loopback address where
+    franky-sim listens). Raises DriverError for connection and motion failures and SafetyError
+    for procedures that exceed ``config.limits``.
+    """
+
+    name = "franky"
+
+    def __init__(self, host: str, config: FrankyConfig | None = None) -> None:
+        if not host:
+            raise DriverError("--robot: empty address (expected the robot's FCI IP, e.g. 172.16.0.2)")
+        self.host = host
+        self.config = config or FrankyConfig()
+        self._franky: Any = None
+        self._robot: Any = None
+        self._gripper: Any = None
+        self._epoch_ns = 0
+        self._plan_xyz: tuple[float, float, float] | None = None
+        self._quat0: np.ndarray | None = None
+        self._lock = threading.Lock()
+        self._buffer: list[Any] = []
+        self._next_publish_ns: int | None = None
+        self._width_cache = 0.0
+        self._width_read_ns = 0
+        self._recoveries = 0
+        self._server_version = ""
+        #: called with (t_ns, state) after each published sample; used by WorldAugmentedRobot
+        self.on_sample: Callable[[int, Any], None] | None = None
+
+    # -- protocol -----------------------------------------------------------------------------
+
+    def connect(self) -> None:
+        franky = self._franky = _import_franky()
+        cfg = self.config
+        realtime = cfg.realtime or ("ignore" if _is_loopback(self.host) else "enforce")
+        rt = franky.RealtimeConfig.Ignore if realtime == "ignore" else franky.RealtimeConfig.Enforce
+        try:
+            robot = franky.Robot(self.host, realtime_config=rt, relative_dynamics_factor=1.0)
+        except franky.RealtimeException as exc:
+            raise DriverError(
+                f"robot {self.host}: {exc}; use a PREEMPT_RT kernel or set \"realtime\": \"ignore\" in --driver-config"
+            ) from exc
+        except franky.IncompatibleVersionException as exc:
+            raise DriverError(f"robot {self.host}: {exc} (franky-control's libfranka does not match the robot's system version)") from exc
+        except Exception as exc:  # franky.NetworkException and friends
+            raise DriverError(
+                f"robot {self.host}: cannot connect ({type(exc).__name__}: {exc}); check the FCI address, the cable "
+                "and that FCI is activated in Desk (docs/hardware.md)"
+            ) from exc
+        self._robot = robot
+        try:
+            if robot.has_errors:
+                self._recover("connect")
+            robot.set_collision_behavior(list(cfg.collision_torque_nm), list(cfg.force_thresholds))
+            lim = cfg.limits
+            robot.joint_velocity_limit.set(list(lim.max_joint_velocity_rad_s))
+            robot.joint_acceleration_limit.set(list(lim.max_joint_acceleration_rad_s2))
+            robot.translation_velocity_limit.set(lim.max_ee_velocity_m_s)
+            robot.translation_acceleration_limit.set(lim.max_ee_acceleration_m_s2)
+            state = robot.state
+            self._epoch_ns = time.time_ns() - int(state.time.to_msec()) * 1_000_000
+            self._quat0 = np.asarray(state.O_T_EE.quaternion, dtype=np.float64)
+        except Exception as exc:
+            raise DriverError(f"robot {self.host}: setting collision behaviour and limits failed: {exc}") from exc
+        if cfg.gripper:
+            try:
+                self._gripper = franky.Gripper(self.host)
+                self._server_version = str(self._gripper.server_version)
+            except Exception as exc:
+                raise DriverError(
+                    f"robot {self.host}: cannot reach the Franka Hand ({exc}); set \"gripper\": false if none is attached"
+                ) from exc
+        self._plan_xyz = None
+
+    def clock_ns(self) -> int:
+        robot = self._require()
+        return self._epoch_ns + int(robot.state.time.to_msec()) * 1_000_000
+
+    def check(self, procedure: Procedure) -> None:
+        """Refuse a procedure before it moves. Successive calls follow the planned path, so a
+        whole schedule can be checked up front; before connect, joint ranges are not checked."""
+        steps = plan_procedure(procedure)
+        self._plan_xyz = check_plan(
+            procedure,
+            steps,
+            self.config.limits,
+            q_now=self._q_now() if self._plan_xyz is None or self._plan_xyz == self._xyz_now() else None,
+            station_xyz={n: s.xyz for n, s in self.config.stations.items()},
+            xyz_now=self._plan_xyz if self._plan_xyz is not None else self._xyz_now(),
+        )
+
+    def execute(self, procedure: Procedure, sink: StateSink) -> None:
+        self._require()
+        steps = plan_procedure(procedure)
+        check_plan(
+            procedure,
+            steps,
+            self.config.limits,
+            q_now=self._q_now(),
+            station_xyz={n: s.xyz for n, s in self.config.stations.items()},
+            xyz_now=self._xyz_now(),
+        )
+        pub = _Publisher(self, sink)
+        what = f"procedure {procedure.index} ({procedure.ep})"
+        t0 = time.monotonic()
+        try:
+            for step in steps:
+                self._run_step(what, step, pub, t0)
+        except BaseException:
+            self.stop()
+            raise
+        finally:
+            self._plan_xyz = None
+
+    def stop(self) -> None:
+        if self._robot is not None:
+            try:
+                self._robot.stop()
+            except Exception:
+                pass
+        if self._gripper is not None:
+            try:
+                self._gripper.stop()
+            except Exception:
+                pass
+
+    def close(self) -> None:
+        self.stop()
+        self._gripper = None
+        self._robot = None
+
+    def facts(self) -> Mapping[str, str]:
+        import importlib.metadata as md
+
+        try:
+            version = md.version("franky-control")
+        except md.PackageNotFoundError:  # pragma: no cover
+            version = "unknown"
+        return {
+            "driver": "franky",
+            "robot_host": self.host,
+            "franky_version": version,
+            "gripper_server_version": self._server_version,
+            "clock": "robot time (RobotState.time, 1 ms) + UNIX time at connect",
+            "clock_epoch_ns": str(self._epoch_ns),
+            "publish_hz": str(self.config.publish_hz),
+            "error_recoveries": str(self._recoveries),
+            "config": json.dumps(self.config.to_dict(), sort_keys=True),
+        }
+
+    # -- helpers ------------------------------------------------------------------------------
+
+    def _require(self) -> Any:
+        if self._robot is None:
+            raise DriverError(f"robot {self.host}: not connected (call connect() first)")
+        return self._robot
+
+    def _q_now(self) -> list[float] | None:
+        if self._robot is None:
+            return None
+        return [float(v) for v in self._robot.state.q]
+
+    def _xyz_now(self) -> tuple[float, float, float] | None:
+        if self._robot is None:
+            return None
+        t = self._robot.state.O_T_EE.translation
+        return (float(t[0]), float(t[1]), float(t[2]))
+
+    def ee_pose(self, state: Any) -> tuple[np.ndarray, np.ndarray]:
+        """End-effector position (m) [shape=(3,)] and quaternion xyzw [shape=(4,)] in the base frame."""
+        pose = state.O_T_EE
+        return np.asarray(pose.translation, dtype=np.float64), np.asarray(pose.quaternion, dtype=np.float64)
+
+    def _ee_twist(self, state: Any) -> np.ndarray:
+        """Measured end-effector twist [shape=(6,)]: J(q) dq with the robot's own model."""
+        franky = self._franky
+        try:
+            jac = self._robot.model.zero_jacobian(franky.Frame.EndEffector, state)
+            return np.asarray(jac, dtype=np.float64) @ np.asarray(state.dq, dtype=np.float64)
+        except Exception:
+            tw = state.O_dP_EE_d
+            return np.concatenate([np.asarray(tw.linear), np.asarray(tw.angular)]).astype(np.float64)
+
+    def _gripper_width(self) -> float:
+        if self._gripper is None:
+            return 0.0
+        now = time.monotonic_ns()
+        if now - self._width_read_ns >= 9_000_000:  # at most ~100 reads/s (each is a network read)
+            try:
+                self._width_cache = float(self._gripper.width)
+            except Exception:
+                pass
+            self._width_read_ns = now
+        return self._width_cache
+
+    def _on_published(self, t_ns: int, state: Any) -> None:
+        if self.on_sample is not None:
+            self.on_sample(t_ns, state)
+
+    def _recover(self, what: str) -> None:
+        try:
+            ok = bool(self._robot.recover_from_errors())
+        except Exception as exc:
+            raise DriverError(f"robot {self.host}: {what}: automatic error recovery failed: {exc}") from exc
+        if not ok:
+            raise DriverError(f"robot {self.host}: {what}: automatic error recovery failed; clear the error in Desk")
+        self._recoveries += 1
+
+    def _callback(self, state: Any, *_: Any) -> None:
+        with self._lock:
+            self._buffer.append(state)
+
+    def _drain(self) -> list[Any]:
+        with self._lock:
+            out, self._buffer = self._buffer, []
+        return out
+
+    # -- steps --------------------------------------------------------------------------------
+
+    def _run_step(self, what: str, step: Step, pub: _Publisher, t0: float) -> None:
+        franky = self._franky
+        if isinstance(step, Hold):
+            self._idle(pub, step.until_s - (time.monotonic() - t0))
+        elif isinstance(step, MoveTo):
+            station = self.config.stations[step.station]
+            rdf = self.config.relative_dynamics_factor
+            if station.q is not None:
+                self._move(what, franky.JointMotion(list(station.q), relative_dynamics_factor=rdf), pub)
+                return
+            targets = []
+            if step.via_hover:
+                targets.append(station_target(station.xyz, CARRY_HEIGHT_M))
+            targets.append(station_target(station.xyz, step.height_m))
+            wps = [
+                franky.CartesianWaypoint(franky.Affine(list(xyz or ()), self._quat0), franky.ReferenceType.Absolute)
+                for xyz in targets
+            ]
+            self._move(what, franky.CartesianWaypointMotion(wps, relative_dynamics_factor=rdf), pub)
+        elif isinstance(step, Gripper):
+            self._hand(what, step.action, pub)
+        elif isinstance(step, JointSweep):
+            q0 = np.asarray(self._robot.state.q, dtype=np.float64)
+            wps = []
+            for offset, t in step.waypoints():
+                q = q0.copy()
+                q[step.joint] += offset
+                wps.append(franky.JointWaypoint(q.tolist(), minimum_time=franky.Duration(int(round(t * 1000)))))
+            self._move(what, franky.JointWaypointMotion(wps, relative_dynamics_factor=1.0), pub)
+        elif isinstance(step, CartesianPath):
+            start = self._robot.state.O_T_EE
+            p0 = np.asarray(start.translation, dtype=np.float64)
+            quat = np.asarray(start.quaternion, dtype=np.float64)
+            wps = [
+                franky.CartesianWaypoint(
+                    franky.Affine((p0 + np.asarray(off)).tolist(), quat),
+                    franky.ReferenceType.Absolute,
+                    minimum_time=franky.Duration(int(round(t * 1000))),
+                )
+                for off, t in step.waypoints
+            ]
+            self._move(what, franky.CartesianWaypointMotion(wps, relative_dynamics_factor=1.0), pub)
+        elif isinstance(step, Squeeze):
+            self._squeeze(what, step, pub)
+        else:  # pragma: no cover - plan_procedure only makes the steps above
+            raise AssertionError(step)
+
+    def _hand(self, what: str, action: str, pub: _Publisher) -> None:
+        g = self._gripper
+        if g is None:
+            return  # no hand attached: the object is fixed to the flange
+        gc = self.config.grasp
+        if action == "open":
+            fut = g.move_async(gc.open_width_m, gc.speed_m_s)
+        else:
+            fut = g.grasp_async(gc.width_m, gc.speed_m_s, gc.force_n, epsilon_inner=gc.tolerance_m, epsilon_outer=gc.tolerance_m)
+        self._idle(pub, 0.0, until=lambda: bool(fut.wait(0.0)))
+        try:
+            ok = fut.get()
+        except Exception as exc:
+            raise DriverError(f"{what}: gripper {action} failed: {exc}") from exc
+        if not ok:
+            raise DriverError(
+                f"{what}: gripper {action} failed (width {float(g.width) * 1000:.1f} mm; grasp expects "
+                f"{gc.width_m * 1000:.0f} ± {gc.tolerance_m * 1000:.0f} mm, driver config 'grasp')"
+            )
+
+    def _move(self, what: str, motion: Any, pub: _Publisher) -> None:
+        robot = self._robot
+        if robot.has_errors:
+            self._recover(what)
+        motion.register_callback(self._callback)
+        self._drain()
+        try:
+            robot.move(motion, asynchronous=True)
+            while not robot.join_motion(0.01):
+                pub.feed(self._drain())
+        except Exception as exc:
+            pub.feed(self._drain())
+            errors = ""
+            try:
+                errors = str(robot.state.last_motion_errors)
+            except Exception:
+                pass
+            try:
+                self._recover(what)
+                tail = "errors recovered, arm holds"
+            except DriverError as rec:
+                tail = str(rec)
+            raise DriverError(f"{what}: motion aborted by the robot: {exc} {errors}; {tail}".replace("  ", " ")) from exc
+        pub.feed(self._drain())
+
+    def _idle(self, pub: _Publisher, duration_s: float, until: Callable[[], bool] | None = None) -> None:
+        """Publish the robot state while nothing moves the arm, for ``duration_s`` or ``until()``."""
+        robot = self._robot
+        deadline = time.monotonic() + duration_s
+        while True:
+            pub.feed([robot.state])
+            if until is not None:
+                if until():
+                    return
+            elif time.monotonic() >= deadline:
+                return
+            time.sleep(0.002)
+
+    def _squeeze(self, what: str, step: Squeeze, pub: _Publisher) -> None:
+        g = self._gripper
+        if g is None:
+            raise DriverError(f"{what}: needs a gripper (driver config has \"gripper\": false)")
+        width0 = float(g.width)
+        target = max(0.0, width0 - step.depth_m)
+        for k in range(step.cycles):
+            t0 = time.monotonic()
+            fut = g.grasp_async(target, step.speed_m_s, step.force_n, epsilon_inner=step.depth_m + 0.01, epsilon_outer=0.01)
+            self._idle(pub, 0.0, until=lambda: bool(fut.wait(0.0)))
+            try:
+                ok = fut.get()
+            except Exception as exc:
+                raise DriverError(f"{what}: squeeze {k + 1}: gripper error: {exc}") from exc
+            if not ok:
+                raise DriverError(
+                    f"{what}: squeeze {k + 1}: grasp to {target * 1000:.1f} mm with {step.force_n} N failed "
+                    f"(width now {float(g.width) * 1000:.1f} mm): is the object still held?"
+                )
+            fut = g.move_async(width0, step.speed_m_s)
+            self._idle(pub, 0.0, until=lambda: bool(fut.wait(0.0)))
+            rest = step.cycle_s - (time.monotonic() - t0)
+            if rest > 0:
+                self._idle(pub, rest)

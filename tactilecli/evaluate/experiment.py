@@ -1,0 +1,249 @@
+"""``run_experiment``: the paper's representation experiments as suites of variants x seeds.
+
+Suites (paper tables ``rep-ablation`` and ``multiseed``, Appendix B ``open-vocabulary``):
+
+- ``full``: the model.
+- ``modality``: vibrotactile only, + force, + velocity, all three.
+- ``selection``: mean pooling over all EPs, attention over all EPs, 3 random tokens per EP,
+  mean pooling per EP, top-K.
+- ``ce``: ours against the cross-entropy baseline (same encoder and token learner, four linear
+  heads, argmax).
+- ``vocab``: one model per seed decoded with the training prompts, the paraphrases and the strict
+  subset.
+
+Layout: ``DIR/experiment.json``, ``DIR/table.md``, ``DIR/runs/<variant>/seed<k>/`` (a RUN each).
+A suite is resumable: a seed whose run and evaluations exist is read back, not retrained; a
+killed run is continued with ``resume``.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tactilecli.dataset import Dataset, open_dataset
+from tactilecli.errors import ConfigError, TactileError
+from tactilecli.labels import AXES
+from tactilecli.train.checkpoint import read_json, write_json
+
+__all__ = ["SUITES", "Variant", "parse_seeds", "run_experiment", "summarise", "table_markdown"]
+
+ProgressFn = Callable[[int, int | None, str], None]
+
+
+@dataclass(frozen=True)
+class Variant:
+    name: str
+    label: str
+    overrides: dict[str, Any] = field(default_factory=dict)
+    vocab: str | None = None  # vocab suite: decode with this vocabulary instead of evaluate
+    train_as: str | None = None  # vocab suite: variants share the run of this name
+
+
+_POOL = {"model.nograd_unselected": False}
+
+SUITES: dict[str, list[Variant]] = {
+    "full": [Variant("full", "Ours (all modalities, top-K)")],
+    "modality": [
+        Variant("vibro", "Vibrotactile only", {"model.modalities": ["vibro"]}),
+        Variant("vibro_force", "Vibrotactile + force", {"model.modalities": ["vibro", "force"]}),
+        Variant("vibro_velocity", "Vibrotactile + velocity", {"model.modalities": ["vibro", "velocity"]}),
+        Variant("all", "Ours (all modalities, top-K)"),
+    ],
+    "selection": [
+        Variant("mean_all", "Mean pooling over all EPs", {"model.selection": "mean_all", **_POOL}),
+        Variant("attention_all", "Attention over all EPs", {"model.selection": "attention_all", **_POOL}),
+        Variant("random_per_ep", "Random 3 tokens per EP", {"model.selection": "random_per_ep", **_POOL}),
+        Variant("mean_per_ep", "Mean pooling per EP", {"model.selection": "mean_per_ep", **_POOL}),
+        Variant("topk", "Ours (all modalities, top-K)"),
+    ],
+    "ce": [
+        Variant("ours", "Ours"),
+        Variant("ce", "CE", {"model.head": "ce"}),
+    ],
+    "vocab": [
+        Variant("training", "Training prompts", vocab="training", train_as="model"),
+        Variant("paraphrases", "Paraphrases (29)", vocab="paraphrases", train_as="model"),
+        Variant("strict", "Strict paraphrases (17)", vocab="strict", train_as="model"),
+    ],
+}
+
+_EVAL_SPLITS = ("seen", "unseen")
+
+
+def parse_seeds(spec: str) -> list[int]:
+    """``"0-7"``, ``"0,2,5"`` or ``"3"`` -> sorted distinct seeds."""
+    seeds: set[int] = set()
+    try:
+        for part in spec.split(","):
+            part = part.strip()
+            if "-" in part:
+                lo, hi = (int(x) for x in part.split("-", 1))
+                if hi < lo:
+                    raise ValueError
+                seeds.update(range(lo, hi + 1))
+            elif part:
+                seeds.add(int(part))
+    except ValueError as exc:
+        raise ConfigError(f"--seeds {spec!r}: expected e.g. 0-7, 0,2,5 or 3 (non-negative integers)") from exc
+    if not seeds or min(seeds) < 0:
+        raise ConfigError(f"--seeds {spec!r}: expected at least one non-negative seed")
+    return sorted(seeds)
+
+
+def _one(args: tuple[str, str, str, int, dict[str, Any], list[str], list[str | None], int]) -> tuple[str, int, dict[str, Any]]:
+    """Train (or resume / reuse) one seed's run and score it. Runs in a worker process."""
+    dataset, run_dir, preset, seed, overrides, splits, vocabs, threads = args
+    from tactilecli.evaluate.inference import decode, evaluate
+    from tactilecli.train import train_rep
+
+    run = Path(run_dir)
+    if threads:
+        import torch
+
+        torch.set_num_threads(threads)
+        overrides = {**overrides, "threads": threads}
+    if not (run / "model.safetensors").is_file():
+        train_rep(dataset, run, preset=preset, seed=seed, overrides=overrides, resume=(run / "config.json").is_file())
+    result: dict[str, Any] = {}
+    for vocab in vocabs:
+        per_split = {}
+        for split in splits:
+            if vocab is None:
+                f = run / "eval" / f"{split}.json"
+                doc = read_json(f) if f.is_file() else evaluate(run, dataset, split=split)
+            else:
+                f = run / "decode" / f"{vocab}-{split}.json"
+                doc = read_json(f) if f.is_file() else decode(run, dataset, split=split, vocab=vocab)
+            per_split[split] = doc["accuracy"]
+        result[str(vocab)] = per_split
+    return run_dir, seed, result
+
+
+def summarise(per_seed: dict[str, dict[str, dict[str, float | None]]]) -> dict[str, dict[str, dict[str, float | None]]]:
+    """Mean and sample std (ddof 1; None for one seed) per split and axis; ``mean`` is the average of
+    the four axes, its std computed across the per-seed averages (as the paper's tables)."""
+    out: dict[str, dict[str, dict[str, float | None]]] = {}
+    splits = sorted({s for v in per_seed.values() for s in v})
+    for split in splits:
+        out[split] = {}
+        for key in (*AXES, "mean"):
+            vals = [v[split][key] for v in per_seed.values() if split in v and v[split].get(key) is not None]
+            if not vals:
+                out[split][key] = {"mean": None, "std": None}
+                continue
+            arr = np.asarray(vals, dtype=np.float64)
+            out[split][key] = {"mean": float(arr.mean()), "std": float(arr.std(ddof=1)) if len(arr) > 1 else None}
+    return out
+
+
+def _cell(v: dict[str, float | None]) -> str:
+    if v["mean"] is None:
+        return "n/a"
+    return f"{v['mean']:.2f} ± {v['std']:.2f}" if v["std"] is not None else f"{v['mean']:.2f}"
+
+
+def table_markdown(doc: dict[str, Any]) -> str:
+    """The layout of the paper's ``rep-ablation`` / ``multiseed`` tables: one row per variant and
+    split (S = seen, U = unseen), columns Content, Fill Level, Material, Rigidity, Avg."""
+    seeds = doc["seeds"]
+    lines = [
+        f"# Experiment `{doc['suite']}`",
+        "",
+        f"Mean ± sample standard deviation over {len(seeds)} seed(s) ({', '.join(map(str, seeds))}); "
+        "Avg. is the mean over the four axes, its std across the per-seed averages. "
+        f"Preset `{doc['preset']}`, dataset `{doc['dataset']}`.",
+        "",
+        "| Method (split) | Content | Fill Level | Material | Rigidity | Avg. |",
+        "|---|---|---|---|---|---|",
+    ]
+    for v in doc["variants"]:
+        for split, tag in (("seen", "S"), ("unseen", "U")):
+            if split not in v["summary"]:
+                continue
+            s = v["summary"][split]
+            lines.append(f"| {v['label']} ({tag}) | " + " | ".join(_cell(s[k]) for k in (*AXES, "mean")) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def run_experiment(
+    suite: str,
+    dataset: Dataset | str | os.PathLike[str],
+    out: str | os.PathLike[str],
+    *,
+    seeds: Sequence[int] | str,
+    preset: str = "cpu",
+    jobs: int = 1,
+    on_progress: ProgressFn | None = None,
+    overrides: dict[str, Any] | None = None,
+) -> dict[str, Any]:
+    """Train every variant of ``suite`` for every seed, score seen/unseen, write the tables."""
+    if suite not in SUITES:
+        raise ConfigError(f"experiment {suite!r}: expected one of {', '.join(SUITES)}")
+    seed_list = parse_seeds(seeds) if isinstance(seeds, str) else sorted(set(int(s) for s in seeds))
+    if not seed_list:
+        raise ConfigError("--seeds: expected at least one seed")
+    if jobs < 1:
+        raise ConfigError(f"--jobs {jobs}: expected >= 1")
+    ds = dataset if isinstance(dataset, Dataset) else open_dataset(dataset)
+    splits = [s for s in _EVAL_SPLITS if s in ds.splits]
+    if not splits:
+        raise ConfigError(f"{ds.path}: no seen or unseen split to evaluate (splits: {', '.join(ds.splits)})")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    variants = SUITES[suite]
+    # jobs (variant-run, seed): variants that share a run (vocab suite) train once
+    runs: dict[str, tuple[dict[str, Any], list[str | None]]] = {}
+    for v in variants:
+        key = v.train_as or v.name
+        ov, vocabs = runs.setdefault(key, ({**(overrides or {}), **v.overrides}, []))
+        vocabs.append(v.vocab)
+    threads = max(1, (os.cpu_count() or 1) // jobs)
+    tasks = [
+        (str(ds.path), str(out / "runs" / key / f"seed{seed}"), preset, seed, ov, splits, vocabs, threads if jobs > 1 else 0)
+        for key, (ov, vocabs) in runs.items() for seed in seed_list
+    ]
+    results: dict[tuple[str, int], dict[str, Any]] = {}
+    done = 0
+    total = len(tasks)
+    if on_progress:
+        on_progress(0, total, f"{suite}: {total} run(s)")
+    if jobs == 1:
+        for t in tasks:
+            run_dir, seed, res = _one(t)
+            results[(run_dir, seed)] = res
+            done += 1
+            if on_progress:
+                on_progress(done, total, f"{Path(run_dir).parent.name} seed {seed}")
+    else:
+        import multiprocessing as mp
+
+        with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as pool:
+            futures = [pool.submit(_one, t) for t in tasks]
+            for fut in as_completed(futures):
+                try:
+                    run_dir, seed, res = fut.result()
+                except TactileError:
+                    raise
+                results[(run_dir, seed)] = res
+                done += 1
+                if on_progress:
+                    on_progress(done, total, f"{Path(run_dir).parent.name} seed {seed}")
+    doc_variants = []
+    for v in variants:
+        key = v.train_as or v.name
+        per_seed = {str(seed): results[(str(out / "runs" / key / f"seed{seed}"), seed)][str(v.vocab)] for seed in seed_list}
+        doc_variants.append({"name": v.name, "label": v.label, "run": f"runs/{key}", "vocab": v.vocab,
+                             "overrides": {**(overrides or {}), **v.overrides},
+                             "per_seed": per_seed, "summary": summarise(per_seed)})
+    doc = {"kind": "experiment", "suite": suite, "preset": preset, "dataset": str(ds.path), "seeds": seed_list,
+           "splits": splits, "variants": doc_variants}
+    write_json(out / "experiment.json", doc)
+    (out / "table.md").write_text(table_markdown(doc))
+    return doc

@@ -1,0 +1,105 @@
+"""Configuration of the representation model (one dataclass, validated, saved beside a run)."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, fields
+from typing import Any
+
+from tactilecli.errors import ConfigError
+
+__all__ = ["HEADS", "MODALITIES", "NORMS", "SELECTIONS", "ModelConfig"]
+
+MODALITIES = ("vibro", "force", "velocity")
+#: Token compression: the paper's top-K learner and the four baselines of table ``rep-ablation``.
+SELECTIONS = ("topk", "mean_all", "attention_all", "random_per_ep", "mean_per_ep")
+#: ``triplet``: text-aligned embedding (the paper); ``ce``: four linear heads, cross-entropy.
+HEADS = ("triplet", "ce")
+NORMS = ("batch", "group")
+
+
+@dataclass
+class ModelConfig:
+    """The token-learner model of section 3.1 / Appendix A.
+
+    Shapes: a trial is T windows; each window gives one token per modality, so the token
+    sequence is (len(modalities) * T, d_token).
+    """
+
+    # inputs
+    n_mics: int = 2
+    n_mels: int = 64
+    n_frames: int = 69
+    modalities: tuple[str, ...] = MODALITIES
+    # vibrotactile encoder (PANN Cnn6-like: 5x5 conv, norm, ReLU, 2x2 average pool per block)
+    cnn_widths: tuple[int, ...] = (64, 128, 256, 512)
+    cnn_kernel: int = 5
+    norm: str = "batch"
+    # token sizes
+    d_token: int = 256
+    d_hidden: int = 256
+    d_obj: int = 256
+    mlp_hidden: int = 256
+    # token learner
+    selection: str = "topk"
+    k: int = 18
+    random_per_ep: int = 3
+    #: encode the windows the selector drops under no-grad and recompute the top-K with grad
+    nograd_unselected: bool = False
+    # head
+    head: str = "triplet"
+    text_dim: int = 384
+    #: seed of the fixed semi-orthogonal map 384 -> d_obj applied to the text anchors
+    text_proj_seed: int = 0
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.modalities = tuple(self.modalities)
+        self.cnn_widths = tuple(int(w) for w in self.cnn_widths)
+        bad = [m for m in self.modalities if m not in MODALITIES]
+        if bad or not self.modalities:
+            raise ConfigError(f"model.modalities {list(self.modalities)!r}: expected a non-empty subset of {list(MODALITIES)}")
+        if len(set(self.modalities)) != len(self.modalities):
+            raise ConfigError(f"model.modalities {list(self.modalities)!r}: duplicate entries")
+        if self.selection not in SELECTIONS:
+            raise ConfigError(f"model.selection {self.selection!r}: expected one of {', '.join(SELECTIONS)}")
+        if self.head not in HEADS:
+            raise ConfigError(f"model.head {self.head!r}: expected one of {', '.join(HEADS)}")
+        if self.norm not in NORMS:
+            raise ConfigError(f"model.norm {self.norm!r}: expected one of {', '.join(NORMS)}")
+        if self.k < 1:
+            raise ConfigError(f"model.k {self.k}: expected >= 1")
+        if self.random_per_ep < 1:
+            raise ConfigError(f"model.random_per_ep {self.random_per_ep}: expected >= 1")
+        if not self.cnn_widths or any(w < 1 for w in self.cnn_widths):
+            raise ConfigError(f"model.cnn_widths {list(self.cnn_widths)}: expected positive channel counts")
+        if self.cnn_kernel % 2 != 1 or self.cnn_kernel < 1:
+            raise ConfigError(f"model.cnn_kernel {self.cnn_kernel}: expected an odd size >= 1")
+        if min(self.n_mels, self.n_frames) < 2 ** len(self.cnn_widths):
+            raise ConfigError(
+                f"model.cnn_widths has {len(self.cnn_widths)} pooling blocks, too many for a "
+                f"{self.n_mels}x{self.n_frames} spectrogram (model.n_mels / model.n_frames)"
+            )
+        for name in ("n_mics", "d_token", "d_hidden", "d_obj", "mlp_hidden", "text_dim"):
+            if int(getattr(self, name)) < 1:
+                raise ConfigError(f"model.{name} {getattr(self, name)}: expected >= 1")
+        if self.nograd_unselected and self.norm == "batch":
+            raise ConfigError(
+                "model.nograd_unselected needs a per-sample norm: model.norm 'batch' would normalise the "
+                "no-grad pass and the top-K recomputation with different batch statistics (use model.norm 'group')"
+            )
+        if self.nograd_unselected and self.selection != "topk":
+            raise ConfigError(f"model.nograd_unselected applies to model.selection 'topk' only, got {self.selection!r}")
+
+    def to_json(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["modalities"] = list(self.modalities)
+        d["cnn_widths"] = list(self.cnn_widths)
+        return d
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any]) -> ModelConfig:
+        names = {f.name for f in fields(cls)}
+        unknown = set(d) - names
+        if unknown:
+            raise ConfigError(f"model config: unknown key(s) {sorted(unknown)}")
+        return cls(**d)

@@ -1,0 +1,286 @@
+"""Configuration of the context-aware ACT policy (paper section 3.2, Appendix E).
+
+Three dataclasses, each validated in ``__post_init__`` with messages that name the field:
+
+- :class:`ACTConfig`   the model: shapes of the inputs, chunking, backbone, transformer, CVAE.
+- :class:`TrainConfig` the optimisation: batch 32, Adam lr 4e-4, weight decay 1e-4, 50 epochs,
+  80/20 split, augmentation strengths.
+- :class:`PolicyConfig` both, plus the context kind; this is what ``RUN/config.json`` holds.
+
+Presets (``PRESETS``): ``default`` (the configuration the speed goal of <= 20 ms per chunk is
+for), ``cpu`` (trains in minutes on a 2-core CPU) and ``lerobot-size`` (the size of LeRobot's
+default ACT: dim 512, ff 3200, 4 encoder layers, one decoder layer, ResNet18 widths and depth;
+used only by the training-throughput benchmark).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from enum import Enum
+from typing import Any
+
+from tactilecli.errors import ConfigError
+
+__all__ = [
+    "ACTConfig",
+    "ContextKind",
+    "PRESETS",
+    "PolicyConfig",
+    "TrainConfig",
+    "preset_config",
+]
+
+
+class ContextKind(str, Enum):
+    """The object context a policy is conditioned on (paper section 4.4, six configurations).
+
+    ``none``         no object embedding, object position only (baseline w/o context)
+    ``no-position``  tactile object embedding, no object position (baseline w/o obj position)
+    ``tactile``      learned tactile object embedding + position
+    ``text``         mean text embedding of the decoded properties + position
+    ``onehot``       one-hot of the properties predicted by the CE baseline + position
+    ``oracle``       mean text embedding of the true properties + position
+    """
+
+    none = "none"
+    no_position = "no-position"
+    tactile = "tactile"
+    text = "text"
+    onehot = "onehot"
+    oracle = "oracle"
+
+    @property
+    def uses_position(self) -> bool:
+        return self is not ContextKind.no_position
+
+    @property
+    def uses_embedding(self) -> bool:
+        return self is not ContextKind.none
+
+    @property
+    def needs_rep(self) -> bool:
+        """Whether the context comes from a representation run (``--rep``)."""
+        return self is not ContextKind.none
+
+
+def _positive(name: str, value: int | float) -> None:
+    if value <= 0:
+        raise ConfigError(f"policy config: {name}={value!r}: expected a positive number")
+
+
+@dataclass
+class ACTConfig:
+    """The ACT model with object context (shapes: B batch, C chunk, D dim).
+
+    Inputs per step: qpos (8,) scaled to [-1, 1]; two RGB cameras (3, H, W) in [0, 1];
+    a log-mel window (n_mics, mel_bins, mel_frames) of 1 s; a time-invariant object context
+    (context_dim,) and the object position (3,) in metres, scaled to [-1, 1].
+    Output: a chunk of ``chunk_size`` actions (7 joint targets in rad + gripper width in m),
+    scaled to [-1, 1].
+    """
+
+    # inputs
+    state_dim: int = 8
+    action_dim: int = 8
+    image_size: tuple[int, int] = (96, 96)
+    n_mics: int = 2
+    mel_bins: int = 64
+    mel_frames: int = 139
+    context_dim: int = 0  # 0: no object embedding (context "none")
+    use_position: bool = True
+    use_vibro: bool = True
+    # chunking and execution (15 Hz control)
+    chunk_size: int = 64
+    n_action_steps: int = 32
+    temporal_ensemble_coeff: float | None = None  # ACT's m in w_i = exp(-m i); None = off
+    # image backbone: a ResNet trained from scratch (BasicBlocks, stride 32 overall)
+    backbone_widths: tuple[int, ...] = (32, 64, 128, 256)
+    backbone_blocks: tuple[int, ...] = (1, 1, 1, 1)
+    backbone_stem: int = 32
+    # vibrotactile encoder: PANN-style CNN (conv blocks of two 3x3 convs, 2x2 average pooling)
+    vibro_widths: tuple[int, ...] = (16, 32, 64, 128)
+    vibro_dim: int = 256  # D_vibro of the paper
+    # transformer
+    dim: int = 256
+    n_heads: int = 8
+    ff_dim: int = 1024
+    n_encoder_layers: int = 4
+    n_decoder_layers: int = 2  # every layer is used (see docs/policy.md, tonyzhaozh/act#25)
+    dropout: float = 0.1
+    pre_norm: bool = False
+    # object-centric tokens
+    n_wrist_tokens: int = 8  # proprioception queries over wrist-camera tokens
+    n_object_tokens: int = 8  # object-position queries over external-camera tokens
+    position_frequencies: int = 8  # Fourier features per coordinate for the xyz embedding
+    # CVAE
+    use_vae: bool = True
+    latent_dim: int = 32
+    n_vae_encoder_layers: int = 4
+    kl_weight: float = 10.0
+
+    def __post_init__(self) -> None:
+        self.image_size = tuple(int(v) for v in self.image_size)  # type: ignore[assignment]
+        self.backbone_widths = tuple(int(v) for v in self.backbone_widths)
+        self.backbone_blocks = tuple(int(v) for v in self.backbone_blocks)
+        self.vibro_widths = tuple(int(v) for v in self.vibro_widths)
+        for name in ("state_dim", "action_dim", "n_mics", "mel_bins", "mel_frames", "chunk_size",
+                     "n_action_steps", "dim", "n_heads", "ff_dim", "n_encoder_layers",
+                     "n_decoder_layers", "n_wrist_tokens", "n_object_tokens", "latent_dim",
+                     "vibro_dim", "backbone_stem", "position_frequencies"):
+            _positive(name, getattr(self, name))
+        if self.context_dim < 0:
+            raise ConfigError(f"policy config: context_dim={self.context_dim}: expected >= 0")
+        if len(self.image_size) != 2 or min(self.image_size) < 32:
+            raise ConfigError(f"policy config: image_size={list(self.image_size)}: expected [H, W], each >= 32")
+        if self.n_action_steps > self.chunk_size:
+            raise ConfigError(
+                f"policy config: n_action_steps={self.n_action_steps} > chunk_size={self.chunk_size}: "
+                "cannot execute more actions than a chunk holds"
+            )
+        if self.dim % self.n_heads:
+            raise ConfigError(f"policy config: dim={self.dim} is not a multiple of n_heads={self.n_heads}")
+        if len(self.backbone_widths) != len(self.backbone_blocks) or not self.backbone_widths:
+            raise ConfigError(
+                f"policy config: backbone_widths has {len(self.backbone_widths)} stages but "
+                f"backbone_blocks has {len(self.backbone_blocks)}: expected the same non-zero number"
+            )
+        if not self.vibro_widths:
+            raise ConfigError("policy config: vibro_widths is empty: expected at least one conv block")
+        if not 0.0 <= self.dropout < 1.0:
+            raise ConfigError(f"policy config: dropout={self.dropout}: expected 0 <= dropout < 1")
+        if self.temporal_ensemble_coeff is not None and self.temporal_ensemble_coeff < 0:
+            raise ConfigError(
+                f"policy config: temporal_ensemble_coeff={self.temporal_ensemble_coeff}: expected >= 0 or null"
+            )
+
+
+@dataclass
+class TrainConfig:
+    """Optimisation and augmentation (Appendix E)."""
+
+    batch_size: int = 32
+    lr: float = 4e-4
+    weight_decay: float = 1e-4
+    epochs: int = 50
+    val_fraction: float = 0.2  # split by episode, so no episode is in both
+    grad_clip: float = 10.0
+    bf16: bool = False  # autocast the forward pass to bfloat16 on CPU
+    max_steps_per_epoch: int | None = None  # cap (None: every training sample once per epoch)
+    # augmentation (training only)
+    color_jitter: float = 0.2  # brightness/contrast/saturation factor range 1 +- value
+    rotation_deg: float = 5.0
+    image_noise_std: float = 0.02  # on [0, 1] images
+    qpos_noise_std: float = 0.01  # on [-1, 1] scaled proprioception
+    position_noise_std: float = 0.01  # on [-1, 1] scaled object positions
+    mel_stripes: int = 2  # SpecAugment-style stripes dropped per axis (time and frequency)
+    mel_stripe_width: int = 8
+    augment: bool = True
+
+    def __post_init__(self) -> None:
+        for name in ("batch_size", "lr", "epochs"):
+            _positive(name, getattr(self, name))
+        if not 0.0 < self.val_fraction < 1.0:
+            raise ConfigError(f"policy config: val_fraction={self.val_fraction}: expected 0 < value < 1")
+        if self.weight_decay < 0:
+            raise ConfigError(f"policy config: weight_decay={self.weight_decay}: expected >= 0")
+        if self.max_steps_per_epoch is not None:
+            _positive("max_steps_per_epoch", self.max_steps_per_epoch)
+        for name in ("color_jitter", "rotation_deg", "image_noise_std", "qpos_noise_std",
+                     "position_noise_std", "mel_stripes", "mel_stripe_width"):
+            if getattr(self, name) < 0:
+                raise ConfigError(f"policy config: {name}={getattr(self, name)}: expected >= 0")
+
+
+@dataclass
+class PolicyConfig:
+    """Everything a run needs; saved resolved as ``RUN/config.json``."""
+
+    context: ContextKind = ContextKind.tactile
+    preset: str = "default"
+    seed: int = 0
+    model: ACTConfig = field(default_factory=ACTConfig)
+    train: TrainConfig = field(default_factory=TrainConfig)
+
+    def to_dict(self) -> dict[str, Any]:
+        doc = dataclasses.asdict(self)
+        doc["context"] = self.context.value
+        doc["model"]["image_size"] = list(self.model.image_size)
+        for key in ("backbone_widths", "backbone_blocks", "vibro_widths"):
+            doc["model"][key] = list(doc["model"][key])
+        return doc
+
+    @classmethod
+    def from_dict(cls, doc: dict[str, Any], *, source: str = "config") -> PolicyConfig:
+        try:
+            context = ContextKind(doc.get("context", "tactile"))
+        except ValueError:
+            choices = ", ".join(k.value for k in ContextKind)
+            raise ConfigError(f"{source}: context={doc.get('context')!r}: expected one of {choices}") from None
+        try:
+            model = ACTConfig(**doc.get("model", {}))
+            train = TrainConfig(**doc.get("train", {}))
+        except TypeError as exc:
+            raise ConfigError(f"{source}: {exc}: unknown or missing configuration field") from exc
+        return cls(context=context, preset=str(doc.get("preset", "default")), seed=int(doc.get("seed", 0)),
+                   model=model, train=train)
+
+
+#: Overrides per preset, applied on top of the dataclass defaults.
+PRESETS: dict[str, dict[str, dict[str, Any]]] = {
+    "default": {"model": {}, "train": {}},
+    "cpu": {
+        "model": {
+            "dim": 128, "n_heads": 4, "ff_dim": 512, "n_encoder_layers": 2, "n_decoder_layers": 2,
+            "n_vae_encoder_layers": 2, "backbone_widths": (16, 32, 64, 128), "backbone_stem": 16,
+            "vibro_widths": (8, 16, 32, 64), "vibro_dim": 128,
+        },
+        "train": {"epochs": 8, "max_steps_per_epoch": 60},
+    },
+    "lerobot-size": {
+        "model": {
+            "dim": 512, "n_heads": 8, "ff_dim": 3200, "n_encoder_layers": 4, "n_decoder_layers": 1,
+            "n_vae_encoder_layers": 4, "backbone_widths": (64, 128, 256, 512),
+            "backbone_blocks": (2, 2, 2, 2), "backbone_stem": 64, "image_size": (128, 128),
+        },
+        "train": {},
+    },
+}
+
+
+def preset_config(
+    preset: str,
+    *,
+    context: ContextKind | str,
+    seed: int = 0,
+    overrides: dict[str, dict[str, Any]] | None = None,
+    data: dict[str, Any] | None = None,
+) -> PolicyConfig:
+    """Resolve a preset, data-derived shapes (``data``: model fields) and user overrides.
+
+    ``overrides`` is ``{"model": {...}, "train": {...}}``; an unknown section or field is a
+    :class:`ConfigError` naming it.
+    """
+    if preset not in PRESETS:
+        raise ConfigError(f"--preset {preset!r}: expected one of {', '.join(PRESETS)}")
+    try:
+        kind = ContextKind(context)
+    except ValueError:
+        choices = "|".join(k.value for k in ContextKind)
+        raise ConfigError(f"--context {context!r}: expected one of {choices}") from None
+    model_kw: dict[str, Any] = dict(PRESETS[preset]["model"])
+    train_kw: dict[str, Any] = dict(PRESETS[preset]["train"])
+    model_kw.update(data or {})
+    model_fields = {f.name for f in dataclasses.fields(ACTConfig)}
+    train_fields = {f.name for f in dataclasses.fields(TrainConfig)}
+    for section, values in (overrides or {}).items():
+        if section not in ("model", "train"):
+            raise ConfigError(f"policy overrides: section {section!r}: expected 'model' or 'train'")
+        known = model_fields if section == "model" else train_fields
+        for key in values:
+            if key not in known:
+                raise ConfigError(f"policy overrides: {section}.{key}: unknown field (known: {', '.join(sorted(known))})")
+        (model_kw if section == "model" else train_kw).update(values)
+    model_kw["use_position"] = kind.uses_position
+    return PolicyConfig(context=kind, preset=preset, seed=seed, model=ACTConfig(**model_kw),
+                        train=TrainConfig(**train_kw))

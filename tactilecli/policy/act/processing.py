@@ -1,0 +1,149 @@
+"""Pre- and post-processing for the ACT policy: scaling, image conversion, augmentation.
+
+Appendix E: inputs and outputs are scaled to [-1, 1] (min/max of the training split), images
+to [0, 1]; the log-mel window is standardised with the training split's mean and std. Training
+augmentation: colour jitter, small rotations and Gaussian noise on images; Gaussian noise on
+proprioception and object positions; stripe dropping (time and frequency) on the spectrogram.
+Every random draw comes from an explicit ``torch.Generator`` so that a run is reproducible
+and a resumed run repeats the same draws.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from tactilecli.errors import ModelError
+from tactilecli.policy.act.configuration import TrainConfig
+
+__all__ = ["Normalizer", "augment_batch", "images_to_tensor"]
+
+
+@dataclass
+class Normalizer:
+    """Min/max scaling to [-1, 1] for qpos, action and object_xyz; mean/std for the log-mel.
+
+    Each of ``low``/``high`` maps a key to a float32 array of that key's last dimension.
+    A dimension whose range is below ``1e-3`` keeps a half-range of ``1e-3`` (no division by 0).
+    """
+
+    low: dict[str, np.ndarray]
+    high: dict[str, np.ndarray]
+    mel_mean: float
+    mel_std: float
+
+    @classmethod
+    def fit(cls, arrays: dict[str, np.ndarray], mel_sample: np.ndarray) -> Normalizer:
+        low = {k: np.asarray(v, dtype=np.float64).min(axis=0).astype(np.float32) for k, v in arrays.items()}
+        high = {k: np.asarray(v, dtype=np.float64).max(axis=0).astype(np.float32) for k, v in arrays.items()}
+        mel = np.asarray(mel_sample, dtype=np.float64)
+        std = float(mel.std()) if mel.size else 1.0
+        return cls(low=low, high=high, mel_mean=float(mel.mean()) if mel.size else 0.0, mel_std=max(std, 1e-6))
+
+    def _mid_half(self, key: str) -> tuple[np.ndarray, np.ndarray]:
+        lo, hi = self.low[key], self.high[key]
+        return (hi + lo) / 2, np.maximum((hi - lo) / 2, 1e-3).astype(np.float32)
+
+    def scale(self, key: str, x: np.ndarray) -> np.ndarray:
+        mid, half = self._mid_half(key)
+        return ((np.asarray(x, dtype=np.float32) - mid) / half).astype(np.float32)
+
+    def unscale(self, key: str, x: np.ndarray) -> np.ndarray:
+        mid, half = self._mid_half(key)
+        return (np.asarray(x, dtype=np.float32) * half + mid).astype(np.float32)
+
+    def scale_mel(self, mel: np.ndarray) -> np.ndarray:
+        return ((np.asarray(mel, dtype=np.float32) - self.mel_mean) / self.mel_std).astype(np.float32)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"low": {k: v.tolist() for k, v in self.low.items()},
+                "high": {k: v.tolist() for k, v in self.high.items()},
+                "mel_mean": self.mel_mean, "mel_std": self.mel_std}
+
+    @classmethod
+    def from_dict(cls, doc: dict[str, Any], *, source: str) -> Normalizer:
+        try:
+            return cls(low={k: np.asarray(v, np.float32) for k, v in doc["low"].items()},
+                       high={k: np.asarray(v, np.float32) for k, v in doc["high"].items()},
+                       mel_mean=float(doc["mel_mean"]), mel_std=float(doc["mel_std"]))
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ModelError(f"{source}: normalisation block is incomplete ({exc!r}): expected low, high, mel_mean, mel_std") from exc
+
+
+def images_to_tensor(images: np.ndarray) -> torch.Tensor:
+    """uint8 (B, H, W, 3) -> float32 (B, 3, H, W) in [0, 1]."""
+    t = torch.from_numpy(np.ascontiguousarray(images))
+    return t.permute(0, 3, 1, 2).float().div_(255.0)
+
+
+def _uniform(g: torch.Generator, n: int, lo: float, hi: float) -> torch.Tensor:
+    return lo + (hi - lo) * torch.rand(n, generator=g)
+
+
+def _jitter(img: torch.Tensor, amount: float, g: torch.Generator) -> torch.Tensor:
+    """Brightness, contrast and saturation factors in [1 - amount, 1 + amount]; (B, 3, H, W)."""
+    b = img.shape[0]
+    bright = _uniform(g, b, 1 - amount, 1 + amount).view(b, 1, 1, 1)
+    contrast = _uniform(g, b, 1 - amount, 1 + amount).view(b, 1, 1, 1)
+    sat = _uniform(g, b, 1 - amount, 1 + amount).view(b, 1, 1, 1)
+    img = img * bright
+    mean = img.mean(dim=(1, 2, 3), keepdim=True)
+    img = (img - mean) * contrast + mean
+    gray = (0.299 * img[:, 0:1] + 0.587 * img[:, 1:2] + 0.114 * img[:, 2:3])
+    img = (img - gray) * sat + gray
+    return img.clamp_(0.0, 1.0)
+
+
+def _rotate(img: torch.Tensor, max_deg: float, g: torch.Generator) -> torch.Tensor:
+    """Rotate each image by a random angle in [-max_deg, max_deg] about its centre."""
+    b = img.shape[0]
+    theta = _uniform(g, b, -max_deg, max_deg) * math.pi / 180.0
+    cos, sin = torch.cos(theta), torch.sin(theta)
+    zeros = torch.zeros_like(cos)
+    mat = torch.stack([torch.stack([cos, -sin, zeros], 1), torch.stack([sin, cos, zeros], 1)], 1)
+    grid = F.affine_grid(mat, list(img.shape), align_corners=False)
+    return F.grid_sample(img, grid, mode="bilinear", padding_mode="border", align_corners=False)
+
+
+def _drop_stripes(mel: torch.Tensor, n: int, width: int, g: torch.Generator) -> torch.Tensor:
+    """Set ``n`` random time stripes and ``n`` frequency stripes (each up to ``width``) to 0 (the mean)."""
+    b, _, n_f, n_t = mel.shape
+    mel = mel.clone()
+    for axis, size in ((2, n_f), (3, n_t)):
+        widths = torch.randint(0, width + 1, (b, n), generator=g)
+        starts = (torch.rand(b, n, generator=g) * (size - widths).clamp_min(0)).long()
+        idx = torch.arange(size)
+        mask = ((idx[None, None] >= starts[..., None]) & (idx[None, None] < (starts + widths)[..., None])).any(1)
+        if axis == 2:
+            mel.masked_fill_(mask[:, None, :, None], 0.0)
+        else:
+            mel.masked_fill_(mask[:, None, None, :], 0.0)
+    return mel
+
+
+def augment_batch(batch: dict[str, torch.Tensor], cfg: TrainConfig, g: torch.Generator) -> dict[str, torch.Tensor]:
+    """Apply the training augmentations in place of the batch's observation tensors."""
+    if not cfg.augment:
+        return batch
+    out = dict(batch)
+    for key in ("ext", "wrist"):
+        img = out[key]
+        if cfg.color_jitter > 0:
+            img = _jitter(img, cfg.color_jitter, g)
+        if cfg.rotation_deg > 0:
+            img = _rotate(img, cfg.rotation_deg, g)
+        if cfg.image_noise_std > 0:
+            img = (img + torch.randn(img.shape, generator=g) * cfg.image_noise_std).clamp_(0.0, 1.0)
+        out[key] = img
+    if cfg.qpos_noise_std > 0:
+        out["qpos"] = out["qpos"] + torch.randn(out["qpos"].shape, generator=g) * cfg.qpos_noise_std
+    if "object_xyz" in out and cfg.position_noise_std > 0:
+        out["object_xyz"] = out["object_xyz"] + torch.randn(out["object_xyz"].shape, generator=g) * cfg.position_noise_std
+    if "mel" in out and cfg.mel_stripes > 0 and cfg.mel_stripe_width > 0:
+        out["mel"] = _drop_stripes(out["mel"], cfg.mel_stripes, cfg.mel_stripe_width, g)
+    return out

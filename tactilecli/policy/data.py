@@ -1,0 +1,176 @@
+"""Reading a demonstration dataset (layout "Demonstration dataset" in docs/architecture.md).
+
+``open_demos(path)`` checks the manifest, the segment table and the arrays' shapes, and maps the
+arrays read-only. ``DemoSampler`` turns step indices into training batches: the observation at
+step t and the chunk of ``chunk_size`` actions from t, padded with the segment's last action
+past its end (``action_is_pad`` marks the padding, which the loss ignores).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from tactilecli.errors import DatasetError
+from tactilecli.labels import AXES
+
+__all__ = ["DemoSet", "DemoSampler", "open_demos", "split_segments"]
+
+SEGMENT_COLUMNS: tuple[str, ...] = (
+    "segment_id", "episode_id", "task", "strategy", "object_id", *AXES,
+    "object_x", "object_y", "object_z", "n_steps", "first_step",
+)
+ARRAYS: tuple[str, ...] = ("qpos", "action", "ext", "wrist", "mel")
+
+
+@dataclass
+class DemoSet:
+    """A demonstration dataset opened read-only.
+
+    qpos/action: float32 (S, 8); ext/wrist: uint8 (S, H, W, 3); mel: float32 (S, n_mics, 64, 139).
+    """
+
+    path: Path
+    manifest: dict[str, Any]
+    segments: pd.DataFrame
+    qpos: np.ndarray
+    action: np.ndarray
+    ext: np.ndarray
+    wrist: np.ndarray
+    mel: np.ndarray
+
+    @property
+    def image_size(self) -> tuple[int, int]:
+        return int(self.ext.shape[1]), int(self.ext.shape[2])
+
+    @property
+    def n_mics(self) -> int:
+        return int(self.mel.shape[1])
+
+    def object_xyz(self) -> np.ndarray:
+        """float32 (n_segments, 3) object positions in metres."""
+        return self.segments[["object_x", "object_y", "object_z"]].to_numpy(np.float32)
+
+    def labels(self, i: int) -> dict[str, str]:
+        row = self.segments.iloc[i]
+        return {axis: str(row[axis]) for axis in AXES}
+
+
+def open_demos(path: str | Path) -> DemoSet:
+    """Open ``DEMOSET/``; a missing file, a wrong format or inconsistent shapes is a DatasetError."""
+    root = Path(path)
+    if not root.is_dir():
+        raise DatasetError(f"{root}: not a folder: expected a demonstration dataset (tactilecli ingest-demos)")
+    manifest_path = root / "manifest.json"
+    try:
+        manifest = json.loads(manifest_path.read_text())
+    except FileNotFoundError:
+        raise DatasetError(f"{manifest_path}: missing: expected a demonstration dataset made by ingest-demos") from None
+    except json.JSONDecodeError as exc:
+        raise DatasetError(f"{manifest_path}: invalid JSON ({exc.msg} at line {exc.lineno})") from exc
+    if manifest.get("format") != "tactilecli-demos":
+        raise DatasetError(f"{manifest_path}: format {manifest.get('format')!r}: expected 'tactilecli-demos'")
+    seg_path = root / "segments.parquet"
+    try:
+        segments = pd.read_parquet(seg_path)
+    except FileNotFoundError:
+        raise DatasetError(f"{seg_path}: missing: expected the segment table") from None
+    except Exception as exc:  # pyarrow raises several types for a damaged file
+        raise DatasetError(f"{seg_path}: unreadable parquet ({exc})") from exc
+    missing = [c for c in SEGMENT_COLUMNS if c not in segments.columns]
+    if missing:
+        raise DatasetError(f"{seg_path}: missing columns {missing}: expected {list(SEGMENT_COLUMNS)}")
+    if segments.empty:
+        raise DatasetError(f"{seg_path}: no segments: expected at least one demonstration")
+    arrays: dict[str, np.ndarray] = {}
+    for name in ARRAYS:
+        p = root / f"{name}.npy"
+        try:
+            arrays[name] = np.load(p, mmap_mode="r")
+        except FileNotFoundError:
+            raise DatasetError(f"{p}: missing: expected array {name}") from None
+        except ValueError as exc:
+            raise DatasetError(f"{p}: not a readable .npy array ({exc})") from exc
+    n = arrays["qpos"].shape[0]
+    expect = {"qpos": (n, 8), "action": (n, 8)}
+    for name, shape in expect.items():
+        if arrays[name].shape != shape:
+            raise DatasetError(f"{root / (name + '.npy')}: shape {arrays[name].shape}: expected {shape}")
+    for name in ("ext", "wrist"):
+        a = arrays[name]
+        if a.ndim != 4 or a.shape[0] != n or a.shape[3] != 3 or a.dtype != np.uint8:
+            raise DatasetError(f"{root / (name + '.npy')}: shape {a.shape} {a.dtype}: expected ({n}, H, W, 3) uint8")
+    if arrays["ext"].shape != arrays["wrist"].shape:
+        raise DatasetError(f"{root}: ext {arrays['ext'].shape} and wrist {arrays['wrist'].shape}: expected the same image size")
+    mel = arrays["mel"]
+    if mel.ndim != 4 or mel.shape[0] != n:
+        raise DatasetError(f"{root / 'mel.npy'}: shape {mel.shape}: expected ({n}, n_mics, 64, 139)")
+    ends = segments["first_step"].to_numpy() + segments["n_steps"].to_numpy()
+    if (segments["n_steps"] <= 0).any() or (segments["first_step"] < 0).any() or (ends > n).any():
+        bad = segments.loc[(ends > n) | (segments["n_steps"] <= 0), "segment_id"].tolist()[:3]
+        raise DatasetError(f"{seg_path}: segments {bad} point outside the {n} steps of the arrays")
+    segments = segments.reset_index(drop=True)
+    return DemoSet(path=root, manifest=manifest, segments=segments, **arrays)
+
+
+def split_segments(demos: DemoSet, val_fraction: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """80/20 split by episode (seeded): (train segment indices, validation segment indices)."""
+    episodes = np.array(sorted(demos.segments["episode_id"].astype(str).unique()))
+    rng = np.random.default_rng(seed)
+    rng.shuffle(episodes)
+    n_val = int(round(len(episodes) * val_fraction))
+    if len(episodes) >= 2:
+        n_val = min(max(n_val, 1), len(episodes) - 1)
+    else:
+        n_val = 0
+    val_eps = set(episodes[:n_val].tolist())
+    is_val = demos.segments["episode_id"].astype(str).isin(val_eps).to_numpy()
+    return np.flatnonzero(~is_val), np.flatnonzero(is_val)
+
+
+class DemoSampler:
+    """Step indices of some segments, and batch assembly for a chunk size."""
+
+    def __init__(self, demos: DemoSet, segment_ids: np.ndarray, chunk_size: int) -> None:
+        self.demos = demos
+        self.chunk_size = chunk_size
+        seg = demos.segments
+        firsts = seg["first_step"].to_numpy(np.int64)
+        lens = seg["n_steps"].to_numpy(np.int64)
+        steps, owners = [], []
+        for i in segment_ids:
+            steps.append(np.arange(firsts[i], firsts[i] + lens[i]))
+            owners.append(np.full(lens[i], i))
+        self.steps = np.concatenate(steps) if steps else np.zeros(0, np.int64)
+        self.owner = np.concatenate(owners) if owners else np.zeros(0, np.int64)
+        self._end = firsts + lens  # exclusive end step per segment
+
+    def __len__(self) -> int:
+        return int(self.steps.shape[0])
+
+    def gather(self, rows: np.ndarray) -> dict[str, np.ndarray]:
+        """Raw arrays for sample rows (indices into ``self.steps``); sorted reads from the memmaps."""
+        d = self.demos
+        step = self.steps[rows]
+        owner = self.owner[rows]
+        end = self._end[owner]
+        idx = step[:, None] + np.arange(self.chunk_size)[None]  # (B, C)
+        pad = idx >= end[:, None]
+        idx = np.minimum(idx, (end - 1)[:, None])
+        order = np.argsort(step)
+        inv = np.argsort(order)
+        s_sorted = step[order]
+        return {
+            "qpos": np.asarray(d.qpos[step], np.float32),
+            "action": np.asarray(d.action[idx.ravel()], np.float32).reshape(len(rows), self.chunk_size, -1),
+            "action_is_pad": pad,
+            "ext": np.asarray(d.ext[s_sorted])[inv],
+            "wrist": np.asarray(d.wrist[s_sorted])[inv],
+            "mel": np.asarray(d.mel[s_sorted], np.float32)[inv],
+            "segment": owner,
+        }

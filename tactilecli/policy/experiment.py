@@ -1,0 +1,146 @@
+"""The paper's six policy configurations on one task and several seeds (section 4.4).
+
+=================== ============================== ========= ========
+name                label                          context   vibro
+=================== ============================== ========= ========
+none                Baseline w/o context           none      yes
+no-position         Baseline w/o obj position      no-position yes
+tactile-vision      Tactile context, vision only   tactile   no
+text-vision         Text context, vision only      text      no
+text-vision-tactile Text context, vision + tactile text      yes
+oracle              Oracle w/ GT text context      oracle    yes
+=================== ============================== ========= ========
+
+(``onehot``, the CE-baseline context of table (a), runs too when ``ce_rep`` is given.)
+
+``run_policy_experiment(task, dataset, out, *, seeds, rep, ...)`` trains each configuration per
+seed under ``DIR/runs/<name>/seed<k>/`` (a finished run is reused, an interrupted one resumed),
+evaluates it on seen and unseen objects and writes ``DIR/experiment.json`` and ``DIR/table.md``
+(counts summed over seeds, in the layout of the paper's table ``policy-results-all``).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tactilecli.errors import ConfigError
+from tactilecli.policy.act.configuration import ContextKind
+from tactilecli.policy.checkpoint import write_json_atomic
+from tactilecli.policy.rollout import evaluate_policy
+from tactilecli.policy.train import train_policy
+
+__all__ = ["VARIANTS", "Variant", "run_policy_experiment"]
+
+ProgressFn = Callable[[int, int | None, str], None]
+
+
+@dataclass(frozen=True)
+class Variant:
+    name: str
+    label: str
+    context: ContextKind
+    vibro: bool
+
+
+VARIANTS: tuple[Variant, ...] = (
+    Variant("none", "Baseline w/o context", ContextKind.none, True),
+    Variant("no-position", "Baseline w/o obj position", ContextKind.no_position, True),
+    Variant("tactile-vision", "Tactile context, vision only", ContextKind.tactile, False),
+    Variant("text-vision", "Text context, vision only", ContextKind.text, False),
+    Variant("text-vision-tactile", "Text context, vision + tactile", ContextKind.text, True),
+    Variant("oracle", "Oracle w/ GT text context", ContextKind.oracle, True),
+)
+ONEHOT = Variant("onehot", "Baseline w/ one-hot context", ContextKind.onehot, True)
+SPLITS = ("seen", "unseen")
+
+
+def _sum_counts(docs: list[dict[str, Any]], key: str) -> dict[str, Any]:
+    s = sum(d[key]["success"] for d in docs)
+    t = sum(d[key]["total"] for d in docs)
+    rates = [d[key]["rate"] for d in docs if d[key]["rate"] is not None]
+    return {"success": s, "total": t, "rate": round(s / t, 4) if t else None,
+            "rate_std": round(float(np.std(rates)), 4) if rates else None}
+
+
+def _table(task: str, variants: list[dict[str, Any]]) -> str:
+    lines = [f"# Policy evaluation: {task}", "",
+             "| Method | Strategy count | Strategy rate | Overall count | Overall rate |",
+             "|---|---|---|---|---|"]
+    for split in SPLITS:
+        lines.append(f"| **{split.capitalize()} objects** | | | | |")
+        for v in variants:
+            s = v["summary"].get(split)
+            if not s:
+                continue
+            d, o = s["decision"], s["overall"]
+            fmt = lambda x: "-" if x is None else f"{x:.2f}"  # noqa: E731
+            lines.append(f"| {v['label']} | {d['success']}/{d['total']} | {fmt(d['rate'])} | "
+                         f"{o['success']}/{o['total']} | {fmt(o['rate'])} |")
+    return "\n".join(lines) + "\n"
+
+
+def run_policy_experiment(
+    task: str,
+    dataset: str | Path,
+    out: str | Path,
+    *,
+    seeds: list[int],
+    rep: str | Path | None = None,
+    ce_rep: str | Path | None = None,
+    preset: str = "cpu",
+    episodes: int = 10,
+    overrides: dict[str, dict[str, Any]] | None = None,
+    variants: list[str] | None = None,
+    env_factory: Callable[..., Any] | None = None,
+    on_progress: ProgressFn | None = None,
+) -> dict[str, Any]:
+    """Train and evaluate the configurations; returns (and writes) ``DIR/experiment.json``."""
+    if not seeds:
+        raise ConfigError("--seeds: empty: expected at least one seed, e.g. 0-2")
+    chosen = list(VARIANTS) + ([ONEHOT] if ce_rep is not None else [])
+    if variants is not None:
+        known = {v.name: v for v in chosen}
+        bad = [n for n in variants if n not in known]
+        if bad:
+            raise ConfigError(f"--variants {bad}: expected names among {', '.join(known)}")
+        chosen = [known[n] for n in variants]
+    root = Path(out)
+    root.mkdir(parents=True, exist_ok=True)
+    total = len(chosen) * len(seeds)
+    done = 0
+    results: list[dict[str, Any]] = []
+    for v in chosen:
+        per_seed: dict[str, Any] = {}
+        for seed in seeds:
+            run = root / "runs" / v.name / f"seed{seed}"
+            ov = json.loads(json.dumps(overrides or {}))
+            ov.setdefault("model", {})["use_vibro"] = v.vibro
+            rep_for = ce_rep if v.context is ContextKind.onehot else rep
+            resume = (run / "config.json").is_file()
+            train_policy(dataset, run, context=v.context, rep=None if v.context in (ContextKind.none, ContextKind.oracle) else rep_for,
+                         preset=preset, seed=seed, overrides=ov, resume=resume)
+            per_seed[str(seed)] = {}
+            for split in SPLITS:
+                path = run / "rollouts" / f"{task}-{split}.json"
+                doc = json.loads(path.read_text()) if path.is_file() else evaluate_policy(
+                    run, task, episodes=episodes, objects=split, seed=1000 * seed, env_factory=env_factory)
+                per_seed[str(seed)][split] = {"decision": doc["decision"], "overall": doc["overall"]}
+            done += 1
+            if on_progress is not None:
+                on_progress(done, total, f"{v.name} seed {seed}")
+        summary = {split: {"decision": _sum_counts([p[split] for p in per_seed.values()], "decision"),
+                           "overall": _sum_counts([p[split] for p in per_seed.values()], "overall")}
+                   for split in SPLITS}
+        results.append({"name": v.name, "label": v.label, "context": v.context.value, "vibro": v.vibro,
+                        "per_seed": per_seed, "summary": summary})
+    doc = {"kind": "policy-experiment", "task": task, "seeds": list(seeds), "preset": preset,
+           "episodes": episodes, "variants": results}
+    write_json_atomic(root / "experiment.json", doc)
+    (root / "table.md").write_text(_table(task, results))
+    return doc

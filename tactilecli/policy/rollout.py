@@ -1,0 +1,178 @@
+"""Closed-loop evaluation of a trained policy in a task scene (paper section 4.4, Appendix E).
+
+``evaluate_policy(run, task, *, episodes, objects, seed)``: for each episode a fresh scene
+(``tactilecli.world.scenes.make_env``); for each object in turn the object context is inferred
+from a fresh exploration of that object using only the EPs the token learner favours (never the
+label, except for ``oracle``), then the policy runs on that object until it outputs an idle chunk
+(or a step cap of 1.5x the longest demonstrated segment) and moves to the next object. The
+scene's ``result()`` judges each object: decision (expected vs executed strategy) and overall
+success. Counts are per object trial, as in the paper's table ``policy-results-all``.
+
+Writes ``RUN/rollouts/<task>-<objects>.json`` (layout in docs/architecture.md, "Policy
+evaluation") and a frame strip ``RUN/rollouts/<task>-<objects>/episode<k>.png`` for the first
+``strips`` episodes.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tactilecli.errors import ConfigError, ModelError
+from tactilecli.labels import AXES
+from tactilecli.policy.act.configuration import ContextKind
+from tactilecli.policy.checkpoint import load_anchors, load_policy, write_json_atomic
+from tactilecli.policy.context import make_provider
+from tactilecli.policy.runtime import PolicyRunner
+
+__all__ = ["evaluate_policy", "summarise"]
+
+ProgressFn = Callable[[int, int | None, str], None]
+EnvFactory = Callable[..., Any]
+
+
+def _labels_of(spec: Any) -> dict[str, str]:
+    if isinstance(spec, dict):
+        return {axis: str(spec.get(axis)) for axis in AXES}
+    return {axis: str(getattr(spec, axis, None)) for axis in AXES}
+
+
+def _count(success: int, total: int) -> dict[str, Any]:
+    return {"success": success, "total": total, "rate": round(success / total, 4) if total else None}
+
+
+def summarise(trials: list[dict[str, Any]]) -> dict[str, Any]:
+    """Decision and overall counts/rates over object trials, overall and per expected strategy."""
+    def block(rows: list[dict[str, Any]]) -> dict[str, Any]:
+        return {"decision": _count(sum(r["decision_success"] for r in rows), len(rows)),
+                "overall": _count(sum(r["success"] for r in rows), len(rows))}
+
+    doc = block(trials)
+    strategies = sorted({r["expected_strategy"] for r in trials})
+    doc["per_strategy"] = {s: block([r for r in trials if r["expected_strategy"] == s]) for s in strategies}
+    return doc
+
+
+def _save_strip(frames: np.ndarray, path: Path) -> None:
+    from PIL import Image
+
+    arr = np.asarray(frames)
+    if arr.ndim == 4:  # (k, H, W, 3) -> one row
+        arr = np.concatenate(list(arr), axis=1)
+    if arr.ndim != 3 or arr.shape[2] not in (3, 4):
+        raise ModelError(f"render_strip returned shape {arr.shape}: expected (H, W, 3) or (k, H, W, 3)")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".partial")
+    Image.fromarray(arr.astype(np.uint8)).save(tmp, format="PNG")
+    tmp.replace(path)
+
+
+def _default_env_factory() -> EnvFactory:
+    try:
+        from tactilecli.world.scenes import make_env
+    except ImportError as exc:
+        raise ModelError(f"evaluate-policy needs the task scenes (tactilecli.world.scenes.make_env): {exc}") from exc
+    return make_env
+
+
+def evaluate_policy(
+    run: str | Path,
+    task: str,
+    *,
+    episodes: int,
+    objects: str,
+    seed: int = 0,
+    rep: str | Path | None = None,
+    strips: int = 3,
+    idle_tolerance: float = 0.03,
+    max_steps_per_object: int | None = None,
+    temporal_ensemble_coeff: float | None = None,
+    env_factory: EnvFactory | None = None,
+    on_progress: ProgressFn | None = None,
+) -> dict[str, Any]:
+    """Roll the policy in ``run`` out in ``task``; returns (and writes) the evaluation document."""
+    if episodes <= 0:
+        raise ConfigError(f"--episodes {episodes}: expected a positive number")
+    if objects not in ("seen", "unseen"):
+        raise ConfigError(f"--objects {objects!r}: expected seen or unseen")
+    policy = load_policy(run)
+    root = Path(run)
+    tasks = policy.doc.get("tasks") or []
+    if tasks and task not in tasks:
+        raise ConfigError(f"TASK {task!r}: the policy in {root} was trained on {', '.join(tasks)}")
+    kind = policy.config.context
+    rep_path = rep if rep is not None else policy.doc.get("rep")
+    if kind not in (ContextKind.none, ContextKind.oracle) and rep_path is None:
+        raise ModelError(f"{root}: context {kind.value} needs the representation run: pass --rep RUN")
+    if rep_path is not None and not Path(rep_path).is_dir():
+        raise ModelError(f"--rep {rep_path}: not a folder: expected the representation run the policy was trained with")
+    provider = make_provider(kind, rep_path if kind is not ContextKind.oracle else None, anchors=load_anchors(root))
+    eps = provider.rep.favoured_eps() if provider.rep is not None else None
+    cap = max_steps_per_object or int(1.5 * int(policy.doc.get("max_segment_steps", 300)))
+    runner = PolicyRunner(policy, idle_tolerance=idle_tolerance, temporal_ensemble_coeff=temporal_ensemble_coeff)
+    factory = env_factory or _default_env_factory()
+    out_dir = root / "rollouts"
+    stem = f"{task}-{objects}"
+    trials: list[dict[str, Any]] = []
+    strip_paths: list[str] = []
+    t0 = time.perf_counter()
+    for ep in range(episodes):
+        env = factory(task, objects=objects, seed=seed + ep)
+        try:
+            obs = env.reset()
+            scene_objects = list(obs.objects)
+            inferred: list[dict[str, Any]] = []
+            steps_used: list[int] = []
+            for i, obj in enumerate(scene_objects):
+                truth = _labels_of(obj.spec)
+                exploration = None
+                if kind not in (ContextKind.none, ContextKind.oracle):
+                    exploration = env.exploration(i, eps=eps, seed=seed + ep)
+                ctx, info = provider.rollout(exploration, truth, eps=eps)
+                inferred.append(info)
+                runner.reset(ctx, np.asarray(obj.xyz, np.float32))
+                n = 0
+                while n < cap:
+                    action = runner.act(obs)
+                    if runner.idle:
+                        break
+                    obs = env.step(action)
+                    n += 1
+                steps_used.append(n)
+            result = env.result()
+            for j, row in enumerate(result.per_object):
+                trials.append({
+                    "episode": ep, "object_id": row["object_id"],
+                    "expected_strategy": row["expected_strategy"], "executed_strategy": row["executed_strategy"],
+                    "decision_success": bool(row["expected_strategy"] == row["executed_strategy"]),
+                    "success": bool(row["success"]), "reason": row.get("reason"),
+                    "steps": steps_used[j] if j < len(steps_used) else None,
+                    "inferred": inferred[j].get("pred") if j < len(inferred) else None,
+                })
+            if ep < strips:
+                path = out_dir / stem / f"episode{ep}.png"
+                _save_strip(env.render_strip(), path)
+                strip_paths.append(str(path.relative_to(root)))
+        finally:
+            close = getattr(env, "close", None)
+            if callable(close):
+                close()
+        if on_progress is not None:
+            on_progress(ep + 1, episodes, f"episode {ep + 1}/{episodes}")
+    times = runner.chunk_times_ms
+    doc: dict[str, Any] = {
+        "kind": "policy-evaluation", "task": task, "objects": objects, "context": kind.value,
+        "vibro": policy.config.model.use_vibro, "episodes": episodes, "seed": seed,
+        **summarise(trials),
+        "eps": eps, "trials": trials, "strips": strip_paths,
+        "chunk_ms": {"mean": float(np.mean(times)) if times else None,
+                     "p95": float(np.percentile(times, 95)) if times else None, "n": len(times)},
+        "time_s": round(time.perf_counter() - t0, 3),
+    }
+    out_dir.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(out_dir / f"{stem}.json", doc)
+    return doc

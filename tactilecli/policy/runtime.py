@@ -1,0 +1,100 @@
+"""Running a trained policy step by step: chunked execution, temporal ensembling, idle detection.
+
+The policy predicts a chunk of ``chunk_size`` (64) actions; ``n_action_steps`` (32) of them are
+executed at 15 Hz before the next query. With ``temporal_ensemble_coeff`` set, the policy is
+queried every step and the predictions for the current step from every earlier chunk are
+averaged with ACT's weights ``w_i = exp(-m * i)`` (i = 0 for the oldest prediction).
+
+Idle: the demonstrations end each object's segment with idle steps (the action repeats the last
+target). A newly predicted chunk whose executed part stays within ``idle_tolerance`` (in the
+[-1, 1] scaled units) of the current joint state is *idle*: the object is done and a multi-object
+rollout moves to the next object.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+from typing import Any
+
+import numpy as np
+import torch
+
+from tactilecli.policy.act.processing import images_to_tensor
+from tactilecli.policy.checkpoint import LoadedPolicy
+
+__all__ = ["PolicyRunner"]
+
+
+class PolicyRunner:
+    """One policy, one object at a time. ``act(obs)`` returns the next (8,) action in rad / m."""
+
+    def __init__(self, policy: LoadedPolicy, *, idle_tolerance: float = 0.03,
+                 temporal_ensemble_coeff: float | None = None) -> None:
+        self.policy = policy
+        self.model = policy.model.eval()
+        self.cfg = policy.config.model
+        self.norm = policy.normalizer
+        self.idle_tolerance = idle_tolerance
+        coeff = temporal_ensemble_coeff if temporal_ensemble_coeff is not None else self.cfg.temporal_ensemble_coeff
+        self.coeff = coeff
+        self.chunk_times_ms: list[float] = []
+        self.reset(np.zeros(self.cfg.context_dim, np.float32), np.zeros(3, np.float32))
+
+    def reset(self, context: np.ndarray, xyz: np.ndarray) -> None:
+        """Start on a new object: its context vector (context_dim,) and position (3,) in metres."""
+        context = np.asarray(context, np.float32).reshape(-1)
+        if context.shape[0] != self.cfg.context_dim:
+            from tactilecli.errors import ModelError
+
+            raise ModelError(f"object context of width {context.shape[0]}: the policy expects {self.cfg.context_dim}")
+        self._context = torch.from_numpy(context)[None]
+        self._xyz = torch.from_numpy(self.norm.scale("object_xyz", np.asarray(xyz, np.float32).reshape(1, 3)))
+        self._queue: deque[np.ndarray] = deque()
+        self._history: list[tuple[int, np.ndarray]] = []  # (start step, scaled chunk) for ensembling
+        self._t = 0
+        self.idle = False
+
+    def _batch(self, obs: Any) -> dict[str, torch.Tensor]:
+        return {
+            "qpos": torch.from_numpy(self.norm.scale("qpos", np.asarray(obs.qpos, np.float32).reshape(1, -1))),
+            "ext": images_to_tensor(np.asarray(obs.ext)[None]),
+            "wrist": images_to_tensor(np.asarray(obs.wrist)[None]),
+            "mel": torch.from_numpy(self.norm.scale_mel(np.asarray(obs.mel, np.float32)[None])),
+            "object_xyz": self._xyz,
+            "context": self._context,
+        }
+
+    def predict_chunk(self, obs: Any) -> np.ndarray:
+        """Scaled chunk (chunk_size, 8) for the observation; records the time it took."""
+        t0 = time.perf_counter()
+        out = self.model.predict_chunk(self._batch(obs))[0].numpy()
+        self.chunk_times_ms.append((time.perf_counter() - t0) * 1000.0)
+        return out
+
+    def _is_idle(self, chunk: np.ndarray, obs: Any) -> bool:
+        # compared in the action's scaling: an idle action repeats the current state as its target
+        a = self.norm.scale("action", chunk[: self.cfg.n_action_steps])
+        q = self.norm.scale("action", np.asarray(obs.qpos, np.float32).reshape(1, -1))
+        return bool(np.abs(a - q).max() < self.idle_tolerance)
+
+    def act(self, obs: Any) -> np.ndarray:
+        """Next action (8,): 7 joint targets (rad) + gripper width (m). Sets ``idle`` on an idle chunk."""
+        if self.coeff is not None:
+            scaled = self.predict_chunk(obs)
+            self._history.append((self._t, scaled))
+            self._history = [(s, c) for s, c in self._history if self._t - s < self.cfg.chunk_size]
+            preds = np.stack([c[self._t - s] for s, c in self._history])  # oldest first
+            w = np.exp(-self.coeff * np.arange(len(preds)))
+            action = self.norm.unscale("action", (preds * (w / w.sum())[:, None]).sum(0)[None])[0]
+            if self._is_idle(self.norm.unscale("action", scaled), obs):
+                self.idle = True
+            self._t += 1
+            return action
+        if not self._queue:
+            chunk = self.norm.unscale("action", self.predict_chunk(obs))
+            if self._is_idle(chunk, obs):
+                self.idle = True
+            self._queue.extend(chunk[: self.cfg.n_action_steps])
+        self._t += 1
+        return self._queue.popleft()

@@ -1,0 +1,292 @@
+"""Training the context-aware ACT policy from demonstrations (Appendix E).
+
+``train_policy(dataset, out, *, context, rep, preset, seed, overrides, resume, on_progress)``:
+80/20 split by episode, batch 32, Adam (lr 4e-4, weight decay 1e-4), 50 epochs (preset
+``default``), inputs scaled to [-1, 1], images to [0, 1], the augmentations of
+:mod:`tactilecli.policy.act.processing`. After every epoch the run writes
+``checkpoints/last.*``; ``resume=True`` continues from there. Each epoch draws its shuffling,
+augmentation, context sampling and dropout from generators seeded by ``(seed, epoch)``, so a
+resumed run reproduces the uninterrupted one.
+
+Distributed: launched by ``torchrun --nproc-per-node N -m tactilecli.policy.train ...`` (or
+any launcher that sets ``WORLD_SIZE``/``RANK``), each rank trains on its share of every batch
+under ``DistributedDataParallel`` (gloo on CPU, nccl on CUDA); rank 0 writes the files.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from tactilecli.errors import ConfigError, ModelError
+from tactilecli.policy.act.configuration import ContextKind, PolicyConfig, preset_config
+from tactilecli.policy.act.modeling import ContextACT
+from tactilecli.policy.act.processing import Normalizer, augment_batch, images_to_tensor
+from tactilecli.policy.checkpoint import (
+    load_anchors,
+    load_checkpoint,
+    save_anchors,
+    save_checkpoint,
+    save_weights,
+    write_json_atomic,
+)
+from tactilecli.policy.context import ContextProvider, make_provider
+from tactilecli.policy.data import DemoSampler, DemoSet, open_demos, split_segments
+
+__all__ = ["make_batch", "train_policy"]
+
+ProgressFn = Callable[[int, int | None, str], None]
+
+
+def make_batch(raw: dict[str, np.ndarray], contexts: np.ndarray, xyz: np.ndarray, norm: Normalizer,
+               device: torch.device) -> dict[str, torch.Tensor]:
+    """Raw arrays of :meth:`DemoSampler.gather` -> model tensors (scaled, [0, 1] images)."""
+    batch = {
+        "qpos": torch.from_numpy(norm.scale("qpos", raw["qpos"])),
+        "ext": images_to_tensor(raw["ext"]),
+        "wrist": images_to_tensor(raw["wrist"]),
+        "mel": torch.from_numpy(norm.scale_mel(raw["mel"])),
+        "object_xyz": torch.from_numpy(norm.scale("object_xyz", xyz)),
+        "context": torch.from_numpy(np.ascontiguousarray(contexts, np.float32)),
+    }
+    if "action" in raw:
+        batch["action"] = torch.from_numpy(norm.scale("action", raw["action"]))
+        batch["action_is_pad"] = torch.from_numpy(np.asarray(raw["action_is_pad"], bool))
+    return {k: v.to(device) for k, v in batch.items()}
+
+
+def _fit_normalizer(demos: DemoSet, sampler: DemoSampler, seg_ids: np.ndarray, seed: int) -> Normalizer:
+    steps = sampler.steps
+    rng = np.random.default_rng(seed)
+    mel_rows = np.sort(rng.choice(steps, size=min(256, len(steps)), replace=False))
+    return Normalizer.fit(
+        {"qpos": np.asarray(demos.qpos[steps]), "action": np.asarray(demos.action[steps]),
+         "object_xyz": demos.object_xyz()[seg_ids]},
+        np.asarray(demos.mel[mel_rows]),
+    )
+
+
+class _Dist:
+    def __init__(self) -> None:
+        self.world = int(os.environ.get("WORLD_SIZE", "1"))
+        self.rank = int(os.environ.get("RANK", "0"))
+        self.enabled = self.world > 1
+        if self.enabled and not torch.distributed.is_initialized():
+            backend = "nccl" if torch.cuda.is_available() else "gloo"
+            torch.distributed.init_process_group(backend)
+        local = int(os.environ.get("LOCAL_RANK", "0"))
+        self.device = torch.device(f"cuda:{local}" if torch.cuda.is_available() else "cpu")
+
+    @property
+    def main(self) -> bool:
+        return self.rank == 0
+
+    def barrier(self) -> None:
+        if self.enabled:
+            torch.distributed.barrier()
+
+    def mean(self, value: float) -> float:
+        if not self.enabled:
+            return value
+        t = torch.tensor([value], dtype=torch.float64)
+        torch.distributed.all_reduce(t)
+        return float(t.item()) / self.world
+
+
+def _prepare_out(out: Path, resume: bool) -> None:
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out {out}: exists and is not a folder")
+    if resume:
+        if not (out / "config.json").is_file():
+            raise ModelError(f"--resume: {out} holds no policy run (config.json missing): run without --resume first")
+        return
+    if out.exists() and any(out.iterdir()):
+        raise ConfigError(f"--out {out}: folder exists and is not empty: expected a new folder (or --resume)")
+    out.mkdir(parents=True, exist_ok=True)
+
+
+def _validate(model: ContextACT, sampler: DemoSampler, provider: ContextProvider, demos: DemoSet,
+              norm: Normalizer, cfg: PolicyConfig, device: torch.device) -> float | None:
+    """Mean L1 (scaled units) of the prior-mean prediction over up to 8 validation batches."""
+    if len(sampler) == 0:
+        return None
+    rng = np.random.default_rng(cfg.seed)
+    rows = np.sort(rng.choice(len(sampler), size=min(len(sampler), 8 * cfg.train.batch_size), replace=False))
+    xyz_all = demos.object_xyz()
+    total, count = 0.0, 0.0
+    model.eval()
+    with torch.no_grad():
+        for i in range(0, len(rows), cfg.train.batch_size):
+            raw = sampler.gather(rows[i:i + cfg.train.batch_size])
+            ctx = np.stack([provider.training(demos.labels(s), rng) for s in raw["segment"]])
+            batch = make_batch(raw, ctx, xyz_all[raw["segment"]], norm, device)
+            pred = model.predict_chunk(batch)
+            keep = (~batch["action_is_pad"]).unsqueeze(-1).float()
+            total += float(((pred - batch["action"]).abs() * keep).sum())
+            count += float(keep.sum()) * pred.shape[-1]
+    model.train()
+    return total / max(count, 1.0)
+
+
+def train_policy(
+    dataset: str | Path,
+    out: str | Path,
+    *,
+    context: ContextKind | str,
+    rep: str | Path | None = None,
+    preset: str = "cpu",
+    seed: int = 0,
+    overrides: dict[str, dict[str, Any]] | None = None,
+    resume: bool = False,
+    on_progress: ProgressFn | None = None,
+) -> dict[str, Any]:
+    """Train a policy run into ``out``; returns the metrics document (also RUN/metrics.json)."""
+    dist = _Dist()
+    out = Path(out)
+    demos = open_demos(dataset)
+    if dist.main:
+        _prepare_out(out, resume)
+    dist.barrier()
+    if resume:
+        saved = json.loads((out / "config.json").read_text())
+        cfg = PolicyConfig.from_dict(saved["policy"], source=str(out / "config.json"))
+        rep = saved.get("rep")
+        if (out / "model.safetensors").is_file():
+            return json.loads((out / "metrics.json").read_text())
+        provider = make_provider(cfg.context, rep, anchors=load_anchors(out))
+        epochs = ((overrides or {}).get("train") or {}).get("epochs")
+        if epochs is not None:
+            cfg.train.epochs = int(epochs)
+    else:
+        try:
+            kind = ContextKind(context)
+        except ValueError:
+            raise ConfigError(f"--context {context!r}: expected one of {'|'.join(k.value for k in ContextKind)}") from None
+        provider = make_provider(kind, rep)
+        h, w = demos.image_size
+        cfg = preset_config(preset, context=kind, seed=seed, overrides=overrides, data={
+            "image_size": (h, w), "n_mics": demos.n_mics, "mel_bins": int(demos.mel.shape[2]),
+            "mel_frames": int(demos.mel.shape[3]), "context_dim": provider.dim,
+        })
+    if provider.dim != cfg.model.context_dim:
+        raise ModelError(f"--rep {rep}: context width {provider.dim} differs from the run's {cfg.model.context_dim}")
+    tcfg = cfg.train
+    train_ids, val_ids = split_segments(demos, tcfg.val_fraction, cfg.seed)
+    chunk = cfg.model.chunk_size
+    train_s = DemoSampler(demos, train_ids, chunk)
+    val_s = DemoSampler(demos, val_ids, chunk)
+    if len(train_s) < tcfg.batch_size:
+        raise ModelError(
+            f"{demos.path}: {len(train_s)} training steps: expected at least one batch of --batch-size {tcfg.batch_size}"
+        )
+    norm = _fit_normalizer(demos, train_s, train_ids, cfg.seed)
+    missing = provider.missing_matches([demos.labels(i) for i in train_ids])
+    if not resume and dist.main:
+        write_json_atomic(out / "config.json", {
+            "kind": "policy", "policy": cfg.to_dict(), "normalizer": norm.to_dict(),
+            "dataset": str(Path(dataset).resolve()), "rep": str(Path(rep).resolve()) if rep else None,
+            "tasks": demos.manifest.get("tasks"),
+            "split": {"train_segments": demos.segments.loc[train_ids, "segment_id"].astype(str).tolist(),
+                      "val_segments": demos.segments.loc[val_ids, "segment_id"].astype(str).tolist()},
+            "context_unmatched_labels": [list(k) for k in missing],
+            "max_segment_steps": int(demos.segments["n_steps"].max()),
+        })
+        if provider.anchors is not None:
+            save_anchors(out, provider.anchors)
+    torch.manual_seed(cfg.seed)
+    model = ContextACT(cfg.model).to(dist.device)
+    optim = torch.optim.Adam(model.parameters(), lr=tcfg.lr, weight_decay=tcfg.weight_decay)
+    start, history = 0, []
+    if resume and (out / "checkpoints" / "last.json").is_file():
+        last, history = load_checkpoint(out, model, optim)
+        start = last + 1
+    net: torch.nn.Module = model
+    if dist.enabled:
+        net = torch.nn.parallel.DistributedDataParallel(model)
+    steps_per_epoch = len(train_s) // tcfg.batch_size
+    if tcfg.max_steps_per_epoch:
+        steps_per_epoch = min(steps_per_epoch, tcfg.max_steps_per_epoch)
+    total = tcfg.epochs * steps_per_epoch
+    xyz_all = demos.object_xyz()
+    per_rank = max(1, tcfg.batch_size // dist.world)
+    model.train()
+    for epoch in range(start, tcfg.epochs):
+        t0 = time.perf_counter()
+        epoch_seed = cfg.seed * 1_000_003 + epoch
+        torch.manual_seed(epoch_seed * dist.world + dist.rank)
+        g = torch.Generator().manual_seed(epoch_seed * dist.world + dist.rank)
+        rng = np.random.default_rng([epoch_seed, dist.rank])
+        order = np.random.default_rng(epoch_seed).permutation(len(train_s))
+        sums = {"loss": 0.0, "l1": 0.0, "kl": 0.0}
+        for step in range(steps_per_epoch):
+            rows = order[step * tcfg.batch_size:(step + 1) * tcfg.batch_size]
+            rows = rows[dist.rank * per_rank:(dist.rank + 1) * per_rank] if dist.enabled else rows
+            raw = train_s.gather(rows)
+            ctx = np.stack([provider.training(demos.labels(s), rng) for s in raw["segment"]])
+            batch = augment_batch(make_batch(raw, ctx, xyz_all[raw["segment"]], norm, torch.device("cpu")), tcfg, g)
+            batch = {k: v.to(dist.device) for k, v in batch.items()}
+            with torch.autocast(dist.device.type, dtype=torch.bfloat16, enabled=tcfg.bf16):
+                loss, parts = net(batch)
+            optim.zero_grad(set_to_none=True)
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(model.parameters(), tcfg.grad_clip)
+            optim.step()
+            sums["loss"] += float(loss.detach())
+            sums["l1"] += parts["l1"]
+            sums["kl"] += parts["kl"]
+            if on_progress is not None and dist.main:
+                on_progress(epoch * steps_per_epoch + step + 1, total, f"epoch {epoch + 1}/{tcfg.epochs} loss {float(loss):.3f}")
+        elapsed = time.perf_counter() - t0
+        val = _validate(model, val_s, provider, demos, norm, cfg, dist.device) if dist.main else None
+        row = {"epoch": epoch, **{k: dist.mean(v / steps_per_epoch) for k, v in sums.items()},
+               "val_l1": val, "lr": tcfg.lr, "time_s": round(elapsed, 3),
+               "samples_per_s": round(steps_per_epoch * tcfg.batch_size / max(elapsed, 1e-9), 2)}
+        history.append(row)
+        if dist.main:
+            save_checkpoint(out, model, optim, epoch=epoch, metrics=history)
+        dist.barrier()
+    doc = {"kind": "train-policy", "context": cfg.context.value, "preset": cfg.preset, "seed": cfg.seed,
+           "n_parameters": sum(p.numel() for p in model.parameters()),
+           "n_train_steps": len(train_s), "n_val_steps": len(val_s), "epochs": history}
+    if dist.main:
+        write_json_atomic(out / "metrics.json", doc)
+        save_weights(out / "model.safetensors", model)
+    dist.barrier()
+    if dist.enabled:
+        torch.distributed.destroy_process_group()
+    return doc
+
+
+def _main(argv: list[str] | None = None) -> None:
+    """Entry point for ``torchrun -m tactilecli.policy.train DATASET --out RUN --context ...``."""
+    p = argparse.ArgumentParser(prog="python -m tactilecli.policy.train")
+    p.add_argument("dataset")
+    p.add_argument("--out", required=True)
+    p.add_argument("--context", required=True)
+    p.add_argument("--rep", default=None)
+    p.add_argument("--preset", default="cpu")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--epochs", type=int, default=None)
+    p.add_argument("--batch-size", type=int, default=None)
+    p.add_argument("--overrides", default=None, help="JSON {\"model\": {...}, \"train\": {...}}")
+    p.add_argument("--resume", action="store_true")
+    a = p.parse_args(argv)
+    overrides: dict[str, dict[str, Any]] = json.loads(a.overrides) if a.overrides else {}
+    if a.epochs is not None:
+        overrides.setdefault("train", {})["epochs"] = a.epochs
+    if a.batch_size is not None:
+        overrides.setdefault("train", {})["batch_size"] = a.batch_size
+    train_policy(a.dataset, a.out, context=a.context, rep=a.rep, preset=a.preset, seed=a.seed,
+                 overrides=overrides or None, resume=a.resume)
+
+
+if __name__ == "__main__":
+    _main()

@@ -1,0 +1,336 @@
+"""Decode one channel's CDR messages into arrays.
+
+Fast path (fixed-layout types: WrenchStamped, TwistStamped, JointState with constant names,
+AudioDataStamped): all records of a channel are gathered into one ``(n, record_length)`` uint8
+array with numpy fancy indexing, and fields are read as strided views at offsets computed from
+the first message's layout. Anything else (other types, varying layouts, big-endian CDR) goes
+through rosbags' ``deserialize_cdr`` with types parsed from the recording's own schema.
+
+A Message record at offset ``o``: opcode ``o``, length ``o+1``, channel ``o+9``, sequence
+``o+11``, log time ``o+15``, publish time ``o+23``, CDR payload from ``o+31``.
+"""
+
+from __future__ import annotations
+
+import struct
+from collections.abc import Iterator
+from typing import Any
+
+import numpy as np
+
+from tactilecli.errors import CorruptRecordingError, RecordingError
+from tactilecli.recording._scan import ChannelInfo, Messages
+
+__all__ = [
+    "GenericDecoder",
+    "decode_audio",
+    "decode_joint_state",
+    "decode_vector6",
+    "iter_payloads",
+    "log_times",
+]
+
+_P = 31  # payload offset inside a Message record
+_NS = 1_000_000_000
+
+
+def _rows(buf: np.ndarray, offs: np.ndarray, start: int, length: int) -> np.ndarray:
+    """uint8 [shape=(n, length)]: bytes ``start .. start+length`` of each record at ``offs``.
+
+    A sliding-window view of the buffer indexed by row copies n rows without building an
+    (n, length) index array. Raises CorruptRecordingError if a row runs past the buffer.
+    """
+    n = buf.shape[0] - start - length + 1
+    if offs.shape[0] and (n <= 0 or int(offs.max()) >= n or int(offs.min()) < 0):
+        raise CorruptRecordingError(f"message record runs past its chunk ({length} bytes at +{start})")
+    if not offs.shape[0]:
+        return np.zeros((0, length), dtype=np.uint8)
+    win = np.lib.stride_tricks.as_strided(buf[start:], shape=(n, length), strides=(1, 1), writeable=False)
+    return win[offs]
+
+
+def _lens(buf: np.ndarray, offs: np.ndarray) -> np.ndarray:
+    return _rows(buf, offs, 1, 8).view("<u8").reshape(-1).astype(np.int64)
+
+
+def log_times(msgs: Messages) -> np.ndarray:
+    """int64 [n] log times, in record order."""
+    out = [_rows(buf, offs, 15, 8).view("<u8").reshape(-1) for buf, offs in msgs.parts]
+    return np.concatenate(out).astype(np.int64) if out else np.zeros(0, dtype=np.int64)
+
+
+def _gather_fixed(msgs: Messages) -> np.ndarray | None:
+    """All records as one uint8 [shape=(n, record_length)] array, or None if lengths differ."""
+    rows = []
+    length = -1
+    for buf, offs in msgs.parts:
+        lens = _lens(buf, offs)
+        if lens.shape[0] == 0:
+            continue
+        if (lens != lens[0]).any() or (length >= 0 and lens[0] != length):
+            return None
+        length = int(lens[0])
+        rows.append(_rows(buf, offs, 0, 9 + length))
+    if not rows:
+        return np.zeros((0, _P), dtype=np.uint8)
+    return np.concatenate(rows) if len(rows) > 1 else rows[0]
+
+
+def iter_payloads(msgs: Messages) -> Iterator[tuple[int, memoryview]]:
+    """(log_time, CDR payload) per message, in record order."""
+    for buf, offs in msgs.parts:
+        mv = memoryview(buf)
+        for o in offs.tolist():
+            length = struct.unpack_from("<Q", mv, o + 1)[0]
+            t = struct.unpack_from("<Q", mv, o + 15)[0]
+            yield int(t), mv[o + _P : o + 9 + length]
+
+
+def _u32(rows: np.ndarray, at: int) -> np.ndarray:
+    return np.ascontiguousarray(rows[:, at : at + 4]).view("<u4").reshape(-1)
+
+
+def _stamps(rows: np.ndarray) -> np.ndarray:
+    """Header stamps of rows whose payload starts with std_msgs/Header (int64 ns)."""
+    sec = np.ascontiguousarray(rows[:, _P + 4 : _P + 8]).view("<i4").reshape(-1).astype(np.int64)
+    nsec = _u32(rows, _P + 8).astype(np.int64)
+    return sec * _NS + nsec
+
+
+def _fast_ok(rows: np.ndarray | None) -> bool:
+    # CDR_LE or PL_CDR_LE encapsulation with a header string length that is the same for all rows.
+    if rows is None or rows.shape[0] == 0 or rows.shape[1] < _P + 16:
+        return False
+    if (rows[:, _P + 1] != 1).any() or (rows[:, _P] != 0).any():
+        return False
+    return bool((_u32(rows, _P + 12) == _u32(rows[:1], _P + 12)[0]).all())
+
+
+def _after_header(rows: np.ndarray) -> int:
+    """Body offset (relative to the CDR body, i.e. payload + 4) just after the header."""
+    strlen = int(_u32(rows[:1], _P + 12)[0])
+    return 12 + strlen
+
+
+def _align(pos: int, n: int) -> int:
+    return pos + (-pos) % n
+
+
+def decode_vector6(cid: int, generic: GenericDecoder, fields: tuple[str, tuple[str, str]]) -> tuple[np.ndarray, np.ndarray]:
+    """WrenchStamped / TwistStamped -> (stamps int64 [n], values float64 [shape=(n, 6)])."""
+    msgs = generic.by_channel[cid]
+    rows = _gather_fixed(msgs)
+    if _fast_ok(rows):
+        assert rows is not None
+        at = _align(_after_header(rows), 8)
+        start = _P + 4 + at
+        if rows.shape[1] == start + 48:
+            vals = np.ascontiguousarray(rows[:, start : start + 48]).view("<f8").reshape(-1, 6).astype(np.float64)
+            return _stamps(rows), vals
+    stamps, vals = [], []
+    for t, msg in generic.messages(cid):
+        outer = getattr(msg, fields[0])
+        a, b = getattr(outer, fields[1][0]), getattr(outer, fields[1][1])
+        vals.append((a.x, a.y, a.z, b.x, b.y, b.z))
+        stamps.append(_header_stamp(msg, t))
+    return np.asarray(stamps, dtype=np.int64), np.asarray(vals, dtype=np.float64).reshape(-1, 6)
+
+
+def _header_stamp(msg: Any, fallback: int) -> int:
+    h = getattr(msg, "header", None)
+    if h is None:
+        return fallback
+    return int(h.stamp.sec) * _NS + int(h.stamp.nanosec)
+
+
+def decode_audio(cid: int, generic: GenericDecoder) -> tuple[np.ndarray, list[Any]]:
+    """AudioDataStamped -> (stamps int64 [n], data pieces).
+
+    Each piece is either one message's bytes or a uint8 [shape=(k, L)] block of k consecutive
+    messages of L bytes each; :func:`piece_lengths` gives per-message byte counts.
+    """
+    msgs = generic.by_channel[cid]
+    if not msgs.parts:
+        return np.zeros(0, dtype=np.int64), []
+    first_buf, first_offs = msgs.parts[0]
+    head = _rows(first_buf, first_offs[:1], 0, _P + 16)[0] if first_offs.shape[0] else np.zeros(0, np.uint8)
+    if head.shape[0] == _P + 16 and head[_P] == 0 and head[_P + 1] == 1:
+        strlen = int(head[_P + 12 : _P + 16].view("<u4")[0])
+        len_at = _P + 4 + _align(12 + strlen, 4)  # data length field, from the record start
+        stamps_l: list[np.ndarray] = []
+        datas: list[Any] = []
+        ok = True
+        for buf, offs in msgs.parts:
+            heads = _rows(buf, offs, 0, len_at + 4)
+            if (_u32(heads, _P + 12) != strlen).any() or (heads[:, _P + 1] != 1).any():
+                ok = False
+                break
+            rec_len = np.ascontiguousarray(heads[:, 1:9]).view("<u8").reshape(-1).astype(np.int64)
+            dlen = _u32(heads, len_at).astype(np.int64)
+            if ((len_at + 4 + dlen) > rec_len + 9).any():
+                raise CorruptRecordingError("audio message: data length runs past its record")
+            stamps_l.append(_stamps(heads))
+            if dlen.shape[0] and (dlen == dlen[0]).all():
+                datas.append(_rows(buf, offs, len_at + 4, int(dlen[0])))  # (n, L) in one gather
+            else:
+                mv = memoryview(buf)
+                for s, n in zip((offs + len_at + 4).tolist(), dlen.tolist(), strict=True):
+                    datas.append(mv[s : s + n])
+        if ok:
+            return np.concatenate(stamps_l), datas
+    stamps, out = [], []
+    for t, msg in generic.messages(cid):
+        stamps.append(_header_stamp(msg, t))
+        out.append(bytes(np.asarray(msg.audio.data, dtype=np.uint8)))
+    return np.asarray(stamps, dtype=np.int64), out
+
+
+def piece_lengths(pieces: list[Any]) -> np.ndarray:
+    """Per-message byte counts of :func:`decode_audio` pieces, int64 [n]."""
+    out = []
+    for p in pieces:
+        if isinstance(p, np.ndarray) and p.ndim == 2:
+            out.append(np.full(p.shape[0], p.shape[1], dtype=np.int64))
+        else:
+            out.append(np.array([len(p)], dtype=np.int64))
+    return np.concatenate(out) if out else np.zeros(0, dtype=np.int64)
+
+
+def join_pieces(pieces: list[Any]) -> np.ndarray:
+    """All audio bytes, concatenated, as uint8 [n_bytes]."""
+    if not pieces:
+        return np.zeros(0, dtype=np.uint8)
+    flat = [p.reshape(-1) if isinstance(p, np.ndarray) else np.frombuffer(p, dtype=np.uint8) for p in pieces]
+    return np.concatenate(flat)
+
+
+def _cdr_string(row: np.ndarray, pos: int) -> tuple[str, int]:
+    n = int(row[pos : pos + 4].view("<u4")[0])
+    raw = row[pos + 4 : pos + 4 + n].tobytes()
+    return raw.rstrip(b"\x00").decode("utf-8", "replace"), pos + 4 + n
+
+
+def decode_joint_state(
+    cid: int, generic: GenericDecoder
+) -> tuple[np.ndarray, tuple[str, ...], np.ndarray, np.ndarray, np.ndarray]:
+    """JointState -> (stamps [n], names, position, velocity, effort float64 [shape=(n, n_joints)])."""
+    msgs = generic.by_channel[cid]
+    rows = _gather_fixed(msgs)
+    if _fast_ok(rows):
+        assert rows is not None
+        try:
+            return _joint_fast(rows)
+        except _Layout:
+            pass
+    stamps, names, cols = [], None, ([], [], [])
+    for t, msg in generic.messages(cid):
+        stamps.append(_header_stamp(msg, t))
+        if names is None:
+            names = tuple(msg.name)
+        for k, attr in enumerate(("position", "velocity", "effort")):
+            cols[k].append(np.asarray(getattr(msg, attr), dtype=np.float64))
+    nj = len(names or ())
+    arrays = []
+    for c in cols:
+        arrays.append(
+            np.stack([v if v.shape[0] == nj else np.full(nj, np.nan) for v in c]) if c else np.zeros((0, nj))
+        )
+    return np.asarray(stamps, dtype=np.int64), names or (), arrays[0], arrays[1], arrays[2]
+
+
+class _Layout(Exception):
+    pass
+
+
+def _joint_fast(rows: np.ndarray) -> tuple[np.ndarray, tuple[str, ...], np.ndarray, np.ndarray, np.ndarray]:
+    body0 = _P + 4
+    row = rows[0]
+    pos = _align(_after_header(rows), 4)
+    count = int(row[body0 + pos : body0 + pos + 4].view("<u4")[0])
+    if count > 10_000:
+        raise _Layout
+    pos += 4
+    names = []
+    for _ in range(count):
+        pos = _align(pos, 4)
+        if body0 + pos + 4 > row.shape[0]:
+            raise _Layout
+        name, nxt = _cdr_string(row, body0 + pos)
+        names.append(name)
+        pos = nxt - body0
+    names_end = body0 + pos
+    if not (rows[:, _P + 12 : names_end] == row[_P + 12 : names_end]).all():
+        raise _Layout  # names differ between messages: take the generic path
+    arrays = []
+    for _ in range(3):
+        pos = _align(pos, 4)
+        if body0 + pos + 4 > row.shape[0]:
+            raise _Layout
+        n = int(_u32(rows[:1], body0 + pos)[0])
+        if (_u32(rows, body0 + pos) != n).any():
+            raise _Layout
+        pos += 4
+        if n:
+            pos = _align(pos, 8)
+            a = body0 + pos
+            if a + 8 * n > row.shape[0]:
+                raise _Layout
+            arrays.append(np.ascontiguousarray(rows[:, a : a + 8 * n]).view("<f8").reshape(-1, n).astype(np.float64))
+            pos += 8 * n
+        else:
+            arrays.append(np.full((rows.shape[0], count), np.nan))
+    if body0 + pos != rows.shape[1]:
+        raise _Layout
+    for a in arrays:
+        if a.shape[1] != count:
+            raise _Layout
+    return _stamps(rows), tuple(names), arrays[0], arrays[1], arrays[2]
+
+
+class GenericDecoder:
+    """rosbags CDR deserialisation with types parsed from the recording's own schemas."""
+
+    def __init__(self, path: str, channels: dict[int, ChannelInfo], messages: dict[int, Messages]) -> None:
+        self.path = path
+        self.channels = channels
+        self.by_channel = messages
+        self._store: Any = None
+        self._registered: set[int] = set()
+
+    def _typestore(self, ch: ChannelInfo) -> Any:
+        from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+        if self._store is None:
+            self._store = get_typestore(Stores.EMPTY)
+        if ch.id not in self._registered:
+            if ch.schema_encoding != "ros2msg":
+                raise RecordingError(
+                    f"{self.path}: topic {ch.topic} has schema encoding {ch.schema_encoding!r}; "
+                    "expected 'ros2msg' (ROS 2 .msg definitions)"
+                )
+            if ch.message_encoding != "cdr":
+                raise RecordingError(
+                    f"{self.path}: topic {ch.topic} has message encoding {ch.message_encoding!r}; expected 'cdr'"
+                )
+            try:
+                text = ch.schema_data.decode("utf-8")
+                self._store.register(get_types_from_msg(text, ch.schema_name))
+            except Exception as exc:  # rosbags raises its own parse errors and others
+                raise CorruptRecordingError(
+                    f"{self.path}: schema {ch.schema_name!r} of topic {ch.topic} does not parse ({exc})"
+                ) from exc
+            self._registered.add(ch.id)
+        return self._store
+
+    def messages(self, cid: int) -> Iterator[tuple[int, Any]]:
+        """(log_time, rosbags message object) per message of channel ``cid``."""
+        ch = self.channels[cid]
+        store = self._typestore(ch)
+        for t, payload in iter_payloads(self.by_channel[cid]):
+            try:
+                yield t, store.deserialize_cdr(bytes(payload), ch.schema_name)
+            except Exception as exc:  # rosbags SerdeError, struct.error, IndexError on damaged bytes
+                raise CorruptRecordingError(
+                    f"{self.path}: message on {ch.topic} at log time {t} ns does not decode as "
+                    f"{ch.schema_name} ({type(exc).__name__}: {exc})"
+                ) from exc

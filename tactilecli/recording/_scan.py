@@ -1,0 +1,411 @@
+"""One pass over an MCAP file's data section: schemas, channels, metadata and messages by channel.
+
+The scan reads the file into memory and walks the top-level records. Each chunk is decompressed
+and CRC-checked; its Message Index records (written right after it) give every message's offset,
+so messages are located with numpy rather than parsed one by one. A chunk without indexes (or
+messages outside chunks) is walked record by record.
+
+Damage handling:
+
+* a record that runs past the end of a file that has no footer (a recorder that crashed) ends
+  the scan: everything before it is kept and :attr:`Scan.truncated_at` says where the cut is;
+* a CRC mismatch, a chunk that does not decompress, an impossible length inside a file that is
+  complete, or an unknown reserved opcode raise :class:`CorruptRecordingError` naming file and
+  offset.
+"""
+
+from __future__ import annotations
+
+import struct
+import zlib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from tactilecli.errors import CorruptRecordingError, RecordingError
+from tactilecli.recording._mcap import MAGIC, OP
+
+__all__ = ["ChannelInfo", "Messages", "Scan", "scan_mcap"]
+
+_U16 = struct.Struct("<H")
+_U32 = struct.Struct("<I")
+_U64 = struct.Struct("<Q")
+_REC = struct.Struct("<BQ")
+_MSG = struct.Struct("<HIQQ")
+_CHUNK = struct.Struct("<QQQI")
+_MAX_UNCOMPRESSED = 1 << 32  # 4 GiB: larger chunk sizes are taken as corruption
+
+
+@dataclass
+class ChannelInfo:
+    id: int
+    topic: str
+    message_encoding: str
+    schema_name: str
+    schema_encoding: str
+    schema_data: bytes
+
+
+@dataclass
+class Messages:
+    """All messages of one channel: parts of decompressed chunk buffers.
+
+    Each part is (buffer uint8 array, record offsets int64 [n]) where an offset points at the
+    Message record's opcode inside the buffer.
+    """
+
+    parts: list[tuple[np.ndarray, np.ndarray]] = field(default_factory=list)
+
+    @property
+    def count(self) -> int:
+        return int(sum(p[1].shape[0] for p in self.parts))
+
+
+@dataclass
+class Scan:
+    path: Path
+    size: int
+    profile: str
+    library: str
+    channels: dict[int, ChannelInfo]
+    messages: dict[int, Messages]
+    metadata: dict[str, dict[str, str]]
+    attachments: int = 0
+    chunk_count: int = 0
+    complete: bool = True
+    truncated_at: int | None = None  # byte offset of the first incomplete record
+    last_good_offset: int = 0  # end of the last complete record
+    statistics_count: int | None = None
+    schema_names: dict[int, str] = field(default_factory=dict)
+
+
+class _Cursor:
+    """Bounds-checked little-endian reads from a bytes object."""
+
+    __slots__ = ("data", "pos", "end", "where")
+
+    def __init__(self, data: bytes | memoryview, pos: int, end: int, where: str) -> None:
+        self.data, self.pos, self.end, self.where = data, pos, end, where
+
+    def need(self, n: int) -> None:
+        if n < 0 or self.pos + n > self.end:
+            raise CorruptRecordingError(f"{self.where}: field runs past its record (at offset {self.pos})")
+
+    def u16(self) -> int:
+        self.need(2)
+        v = _U16.unpack_from(self.data, self.pos)[0]
+        self.pos += 2
+        return int(v)
+
+    def u32(self) -> int:
+        self.need(4)
+        v = _U32.unpack_from(self.data, self.pos)[0]
+        self.pos += 4
+        return int(v)
+
+    def u64(self) -> int:
+        self.need(8)
+        v = _U64.unpack_from(self.data, self.pos)[0]
+        self.pos += 8
+        return int(v)
+
+    def raw(self, n: int) -> bytes:
+        self.need(n)
+        v = bytes(self.data[self.pos : self.pos + n])
+        self.pos += n
+        return v
+
+    def string(self) -> str:
+        raw = self.raw(self.u32())
+        try:
+            return raw.decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise CorruptRecordingError(f"{self.where}: string is not UTF-8 (at offset {self.pos})") from exc
+
+    def str_map(self) -> dict[str, str]:
+        length = self.u32()
+        self.need(length)
+        stop = self.pos + length
+        out: dict[str, str] = {}
+        while self.pos < stop:
+            k = self.string()
+            out[k] = self.string()
+        if self.pos != stop:
+            raise CorruptRecordingError(f"{self.where}: map overruns its length (at offset {self.pos})")
+        return out
+
+
+def _decompress(compression: str, data: bytes, size: int, where: str) -> bytes:
+    try:
+        if compression == "":
+            return data
+        if compression == "zstd":
+            import zstandard
+
+            return zstandard.ZstdDecompressor().decompress(data, max_output_size=max(size, 1))
+        if compression == "lz4":
+            import lz4.frame
+
+            return bytes(lz4.frame.decompress(data))
+    except Exception as exc:  # zstd.ZstdError, RuntimeError from lz4: both mean damaged bytes
+        raise CorruptRecordingError(f"{where}: {compression} data does not decompress ({exc})") from exc
+    raise RecordingError(f"{where}: unsupported chunk compression {compression!r} (expected zstd, lz4 or none)")
+
+
+class _Walker:
+    def __init__(self, path: Path, data: bytes) -> None:
+        self.path = path
+        self.name = str(path)
+        self.data = data
+        self.schemas: dict[int, tuple[str, str, bytes]] = {}
+        self.channels: dict[int, ChannelInfo] = {}
+        self.pending_channels: dict[int, tuple[int, str, str]] = {}
+        self.messages: dict[int, Messages] = {}
+        self.metadata: dict[str, dict[str, str]] = {}
+        self.attachments = 0
+        self.chunk_count = 0
+        self.statistics_count: int | None = None
+
+    # -------------------------------------------------------------- definitions
+
+    def schema(self, cur: _Cursor) -> None:
+        sid = cur.u16()
+        name = cur.string()
+        enc = cur.string()
+        data = cur.raw(cur.u32())
+        if sid != 0:
+            self.schemas[sid] = (name, enc, data)
+            self._resolve()
+
+    def channel(self, cur: _Cursor) -> None:
+        cid = cur.u16()
+        sid = cur.u16()
+        topic = cur.string()
+        enc = cur.string()
+        cur.str_map()
+        if cid not in self.channels:
+            self.pending_channels[cid] = (sid, topic, enc)
+            self._resolve()
+
+    def _resolve(self) -> None:
+        for cid, (sid, topic, enc) in list(self.pending_channels.items()):
+            if sid == 0 or sid in self.schemas:
+                name, senc, data = self.schemas.get(sid, ("", "", b""))
+                self.channels[cid] = ChannelInfo(cid, topic, enc, name, senc, data)
+                del self.pending_channels[cid]
+
+    def _msgs(self, cid: int) -> Messages:
+        m = self.messages.get(cid)
+        if m is None:
+            m = self.messages[cid] = Messages()
+        return m
+
+    # -------------------------------------------------------------- chunks
+
+    def chunk(self, cur: _Cursor, offset: int, indexes: list[tuple[int, int, int]]) -> None:
+        where = f"{self.name}: chunk at offset {offset}"
+        cur.where = where
+        cur.need(_CHUNK.size)
+        _start, _end, usize, crc = _CHUNK.unpack_from(cur.data, cur.pos)
+        cur.pos += _CHUNK.size
+        compression = cur.string()
+        clen = cur.u64()
+        payload = cur.raw(clen)
+        if usize > _MAX_UNCOMPRESSED:
+            raise CorruptRecordingError(f"{where}: uncompressed size {usize} is impossible")
+        records = _decompress(compression, payload, usize, where)
+        if len(records) != usize:
+            raise CorruptRecordingError(
+                f"{where}: decompressed to {len(records)} bytes, header says {usize}"
+            )
+        if crc != 0:
+            computed = zlib.crc32(records)
+            if computed != crc:
+                raise CorruptRecordingError(
+                    f"{where}: CRC mismatch (stored 0x{crc:08x}, computed 0x{computed:08x})"
+                )
+        self.chunk_count += 1
+        buf = np.frombuffer(records, dtype=np.uint8)
+        if indexes:
+            self._indexed(records, buf, indexes, where)
+        else:
+            self._walk_inner(records, buf, 0, len(records), where)
+
+    def _indexed(self, records: bytes, buf: np.ndarray, indexes: list[tuple[int, int, int]], where: str) -> None:
+        """Locate messages through the chunk's Message Index records, checked with numpy.
+
+        The indexed records must be Message records of the indexed channel that tile the chunk
+        without overlap; the bytes between them (schemas, channels, unindexed messages) are walked.
+        """
+        size = len(records)
+        cids, offs_list = [], []
+        for cid, pos, n in indexes:
+            entries = np.frombuffer(self.data, dtype="<u8", count=2 * n, offset=pos).reshape(n, 2)
+            offs_list.append(entries[:, 1])
+            cids.append(np.full(n, cid, dtype=np.int64))
+        offs_u = np.concatenate(offs_list) if offs_list else np.zeros(0, dtype=np.uint64)
+        if offs_u.shape[0] == 0:
+            self._walk_inner(records, buf, 0, size, where)
+            return
+        if int(offs_u.max()) > size - 31:
+            raise CorruptRecordingError(f"{where}: a message index points outside the chunk ({size} bytes)")
+        offs = offs_u.astype(np.int64)
+        cid_all = np.concatenate(cids)
+        order = np.argsort(offs, kind="stable")
+        offs_s, cid_s = offs[order], cid_all[order]
+        heads = buf[offs_s[:, None] + np.arange(11)]
+        ops = heads[:, 0]
+        lens = np.ascontiguousarray(heads[:, 1:9]).view("<u8").reshape(-1)
+        rec_cid = heads[:, 9].astype(np.int64) | (heads[:, 10].astype(np.int64) << 8)
+        if (ops != OP.MESSAGE).any() or (rec_cid != cid_s).any() or (lens < 22).any():
+            raise CorruptRecordingError(f"{where}: message index does not match the chunk's records")
+        ends = offs_s + 9 + lens.astype(np.int64)
+        if int(ends.max()) > size or (offs_s[1:] < ends[:-1]).any():
+            raise CorruptRecordingError(f"{where}: message index entries overlap or run past the chunk")
+        gap_starts = np.concatenate([[0], ends])
+        gap_ends = np.concatenate([offs_s, [size]])
+        gaps = np.nonzero(gap_ends > gap_starts)[0]
+        for g in gaps.tolist():
+            self._walk_inner(records, buf, int(gap_starts[g]), int(gap_ends[g]), where)
+        for cid, pos, n in indexes:
+            if n and cid not in self.channels:
+                raise CorruptRecordingError(f"{where}: message index for unknown channel {cid}")
+        start = 0
+        for cid, _pos, n in indexes:
+            if n:
+                self._msgs(cid).parts.append((buf, offs[start : start + n]))
+            start += n
+
+    def _walk_inner(self, records: bytes, buf: np.ndarray, pos: int, end: int, where: str) -> None:
+        per_channel: dict[int, list[int]] = {}
+        while pos < end:
+            if pos + 9 > end:
+                raise CorruptRecordingError(f"{where}: record header runs past the chunk end (at {pos})")
+            op, length = _REC.unpack_from(records, pos)
+            body = pos + 9
+            if length > end - body:
+                raise CorruptRecordingError(f"{where}: record at {pos} runs past the chunk end (length {length})")
+            cur = _Cursor(records, body, body + length, where)
+            if op == OP.MESSAGE:
+                cur.need(22)
+                cid = _U16.unpack_from(records, body)[0]
+                if cid not in self.channels:
+                    raise CorruptRecordingError(f"{where}: message at {pos} on unknown channel {cid}")
+                per_channel.setdefault(cid, []).append(pos)
+            elif op == OP.SCHEMA:
+                self.schema(cur)
+            elif op == OP.CHANNEL:
+                self.channel(cur)
+            elif op == 0 or 0x10 <= op < 0x80:
+                raise CorruptRecordingError(f"{where}: unknown record opcode 0x{op:02x} at {pos}")
+            pos = body + length
+        for cid, offs in per_channel.items():
+            self._msgs(cid).parts.append((buf, np.asarray(offs, dtype=np.int64)))
+
+
+def scan_mcap(path: Path) -> Scan:
+    """Read ``path`` (an MCAP file) into a :class:`Scan`. See the module docstring for errors."""
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise RecordingError(f"{path}: cannot read ({exc.strerror})") from exc
+    name = str(path)
+    if not data:
+        raise RecordingError(f"{name}: empty file (expected an MCAP recording)")
+    if not data.startswith(MAGIC):
+        if data[: len(MAGIC)] == MAGIC[: len(data[: len(MAGIC)])]:
+            raise RecordingError(f"{name}: file cut at byte {len(data)} inside the MCAP magic; no messages")
+        head = data[:12]
+        hint = " (a ROS 1 bag: name it .bag)" if head.startswith(b"#ROSBAG") else ""
+        raise RecordingError(f"{name}: not an MCAP file (starts with {head!r}, expected {MAGIC!r}){hint}")
+    complete = len(data) >= 2 * len(MAGIC) + 9 and data.endswith(MAGIC)
+    w = _Walker(path, data)
+    profile = library = ""
+    pos, end = len(MAGIC), len(data)
+    truncated_at: int | None = None
+    last_good = pos
+    pending_chunk: tuple[int, int, int] | None = None  # (offset, body start, body end)
+    pending_idx: list[tuple[int, int, int]] = []
+
+    def flush_chunk() -> None:
+        nonlocal pending_chunk, pending_idx
+        if pending_chunk is not None:
+            off, b0, b1 = pending_chunk
+            w.chunk(_Cursor(data, b0, b1, f"{name}: chunk at offset {off}"), off, pending_idx)
+        pending_chunk, pending_idx = None, []
+
+    while pos < end:
+        if end - pos < 9:
+            truncated_at = pos
+            break
+        op, length = _REC.unpack_from(data, pos)
+        body = pos + 9
+        if length > end - body:
+            if complete:
+                raise CorruptRecordingError(
+                    f"{name}: record at offset {pos} (opcode 0x{op:02x}) has length {length}, "
+                    f"past the end of the file ({end} bytes)"
+                )
+            truncated_at = pos
+            break
+        where = f"{name}: record at offset {pos}"
+        cur = _Cursor(data, body, body + length, where)
+        if op == OP.MESSAGE_INDEX:
+            cid = cur.u16()
+            nbytes = cur.u32()
+            cur.need(nbytes)
+            if nbytes % 16:
+                raise CorruptRecordingError(f"{where}: message index length {nbytes} is not a multiple of 16")
+            if pending_chunk is not None:
+                pending_idx.append((cid, cur.pos, nbytes // 16))
+        else:
+            flush_chunk()
+            if op == OP.CHUNK:
+                pending_chunk = (pos, body, body + length)
+            elif op == OP.HEADER:
+                profile = cur.string()
+                library = cur.string()
+            elif op == OP.SCHEMA:
+                w.schema(cur)
+            elif op == OP.CHANNEL:
+                w.channel(cur)
+            elif op == OP.MESSAGE:
+                cur.need(22)
+                cid = _U16.unpack_from(data, body)[0]
+                if cid not in w.channels:
+                    raise CorruptRecordingError(f"{where}: message on unknown channel {cid}")
+                rec = np.frombuffer(data, dtype=np.uint8, count=9 + length, offset=pos)
+                w._msgs(cid).parts.append((rec, np.zeros(1, dtype=np.int64)))
+            elif op == OP.METADATA:
+                mname = cur.string()
+                w.metadata[mname] = cur.str_map()
+            elif op == OP.ATTACHMENT:
+                w.attachments += 1
+            elif op == OP.DATA_END:
+                last_good = body + length
+                break
+            elif op == 0 or 0x10 <= op < 0x80:
+                raise CorruptRecordingError(f"{where}: unknown record opcode 0x{op:02x}")
+        pos = body + length
+        last_good = pos
+    flush_chunk()
+    for cid in w.pending_channels:
+        raise CorruptRecordingError(f"{name}: channel {cid} refers to a schema that is not in the file")
+    if truncated_at is None and pos >= end and not complete:
+        truncated_at = end
+    return Scan(
+        path=path,
+        size=len(data),
+        profile=profile,
+        library=library,
+        channels=w.channels,
+        messages=w.messages,
+        metadata=w.metadata,
+        attachments=w.attachments,
+        chunk_count=w.chunk_count,
+        complete=truncated_at is None,
+        truncated_at=truncated_at,
+        last_good_offset=last_good,
+        schema_names={sid: s[0] for sid, s in w.schemas.items()},
+    )

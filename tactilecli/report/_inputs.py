@@ -1,0 +1,214 @@
+"""Finding and reading what the other stages wrote: runs, experiments, single result files.
+
+An input is one of
+
+- a representation or policy run folder ``RUN/`` (``metrics.json``, ``eval/``, ``decode/``,
+  ``stream/``, ``embed/``, ``rollouts/``; any subset),
+- an experiment folder ``DIR/`` with ``experiment.json`` (its per-seed runs under
+  ``DIR/runs/<variant>/seed<k>/`` are read as runs of that variant),
+- one result file (``*.json`` with a known ``kind``, or an embedding ``*.parquet``).
+
+Nothing here computes a metric; it reads and checks shapes. A missing file is simply absent;
+a present file that is not ours, or is malformed, is a :class:`~tactilecli.errors.ConfigError`.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from tactilecli.errors import ConfigError
+from tactilecli.report._shapes import check
+
+__all__ = ["Experiment", "Inputs", "Run", "load_inputs", "read_json"]
+
+_SEED_DIR = re.compile(r"^seed[_-]?(\d+)$")
+_RUN_MARKERS = ("metrics.json", "config.json", "eval", "decode", "stream", "embed", "rollouts")
+_FOLDER_KIND = {"eval": "evaluation", "decode": "decode", "stream": "stream", "rollouts": "policy-evaluation"}
+
+
+@dataclass
+class Run:
+    """What one run folder holds. ``label`` groups runs of one variant; ``seed`` is from ``seed<k>``."""
+
+    path: Path
+    label: str
+    seed: int | None = None
+    config: dict[str, Any] | None = None
+    metrics: dict[str, Any] | None = None
+    evals: dict[str, dict[str, Any]] = field(default_factory=dict)  # split -> evaluation
+    decodes: dict[tuple[str, str], dict[str, Any]] = field(default_factory=dict)  # (vocab, split) -> decode
+    streams: dict[str, dict[str, Any]] = field(default_factory=dict)  # split -> stream
+    embeds: dict[str, Path] = field(default_factory=dict)  # split -> parquet
+    rollouts: list[dict[str, Any]] = field(default_factory=list)
+
+    @property
+    def anchors(self) -> Path | None:
+        p = self.path / "anchors.safetensors"
+        return p if p.is_file() else None
+
+    def is_empty(self) -> bool:
+        return not (self.metrics or self.evals or self.decodes or self.streams or self.embeds or self.rollouts)
+
+
+@dataclass
+class Experiment:
+    """An experiment document and the per-seed runs found beside it."""
+
+    path: Path
+    doc: dict[str, Any]
+    runs: list[Run] = field(default_factory=list)
+
+    @property
+    def suite(self) -> str:
+        return str(self.doc.get("suite") or self.path.name)
+
+
+@dataclass
+class Inputs:
+    runs: list[Run] = field(default_factory=list)
+    experiments: list[Experiment] = field(default_factory=list)
+
+    def all_runs(self) -> list[Run]:
+        """Top-level runs, then the per-seed runs of every experiment."""
+        return [*self.runs, *(r for e in self.experiments for r in e.runs)]
+
+
+def read_json(path: Path) -> Any:
+    """Parse a JSON file; a read or syntax error becomes one :class:`ConfigError` line."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read ({exc.strerror or exc})") from exc
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{path}: not a JSON file (bytes at offset {exc.start} are not UTF-8)") from exc
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ConfigError(f"{path}: not valid JSON (line {exc.lineno}, column {exc.colno}: {exc.msg})") from exc
+
+
+def _run_label(path: Path) -> tuple[str, int | None]:
+    m = _SEED_DIR.match(path.name)
+    if m:
+        return path.parent.name or path.name, int(m.group(1))
+    return path.name or str(path), None
+
+
+def _add_file(run: Run, path: Path, doc: dict[str, Any], kind: str) -> None:
+    if kind == "train-rep":
+        run.metrics = doc
+    elif kind == "evaluation":
+        run.evals[str(doc["split"])] = doc
+    elif kind == "decode":
+        run.decodes[(str(doc["vocab"]), str(doc["split"]))] = doc
+    elif kind == "stream":
+        run.streams[str(doc["split"])] = doc
+    elif kind == "policy-evaluation":
+        run.rollouts.append(doc)
+    else:  # pragma: no cover - experiment documents are handled by the caller
+        raise ConfigError(f"{path}: a {kind!r} document cannot be part of a run")
+
+
+def _check_parquet(path: Path) -> None:
+    import pyarrow.parquet as pq
+
+    try:
+        names = pq.read_schema(path).names
+    except Exception as exc:  # pyarrow raises ArrowInvalid/OSError for non-parquet bytes
+        raise ConfigError(f"{path}: not a Parquet file ({type(exc).__name__}: {exc})") from exc
+    if "trial_id" not in names or not any(n == "embedding" or n.startswith("embedding_") for n in names):
+        raise ConfigError(
+            f"{path}: columns {names} are not an embedding table (expected 'trial_id' and 'embedding')"
+        )
+
+
+def read_run(path: Path) -> Run:
+    """Read every result a run folder holds (a missing one is left out)."""
+    label, seed = _run_label(path)
+    run = Run(path=path, label=label, seed=seed)
+    cfg = path / "config.json"
+    if cfg.is_file():
+        doc = read_json(cfg)
+        if not isinstance(doc, dict):
+            raise ConfigError(f"{cfg}: expected a JSON object (the run's resolved configuration)")
+        run.config = doc
+    metrics = path / "metrics.json"
+    if metrics.is_file():
+        doc = read_json(metrics)
+        check(doc, metrics, expect="train-rep")
+        run.metrics = doc
+    for folder, kind in _FOLDER_KIND.items():
+        for f in sorted((path / folder).glob("*.json")) if (path / folder).is_dir() else ():
+            doc = read_json(f)
+            check(doc, f, expect=kind)
+            _add_file(run, f, doc, kind)
+    if (path / "embed").is_dir():
+        for f in sorted((path / "embed").glob("*.parquet")):
+            _check_parquet(f)
+            run.embeds[f.stem] = f
+    return run
+
+
+def _runs_of_experiment(path: Path, suite: str) -> list[Run]:
+    """Per-seed runs of an experiment, labelled ``<suite>/<variant>`` so they never pool with other runs."""
+    runs_dir = path / "runs"
+    if not runs_dir.is_dir():
+        return []
+    runs = []
+    for variant in sorted(p for p in runs_dir.iterdir() if p.is_dir()):
+        for seed_dir in sorted(p for p in variant.iterdir() if p.is_dir() and _SEED_DIR.match(p.name)):
+            run = read_run(seed_dir)
+            run.label = f"{suite}/{variant.name}"
+            if not run.is_empty():
+                runs.append(run)
+    return runs
+
+
+def _suite(doc: dict[str, Any], path: Path) -> str:
+    return str(doc.get("suite") or path.name)
+
+
+def load_inputs(inputs: list[Path]) -> Inputs:
+    """Classify and read every input; raise :class:`ConfigError` on the first bad one."""
+    if not inputs:
+        raise ConfigError("report: no INPUT given (expected one or more run folders, experiment folders or result files)")
+    result = Inputs()
+    loose: dict[Path, Run] = {}
+    for raw in inputs:
+        path = Path(raw)
+        if not path.exists():
+            raise ConfigError(f"{path}: no such file or directory (expected a run folder, an experiment folder or a result file)")
+        if path.is_dir():
+            exp = path / "experiment.json"
+            if exp.is_file():
+                doc = read_json(exp)
+                check(doc, exp, expect="experiment")
+                result.experiments.append(Experiment(path, doc, _runs_of_experiment(path, _suite(doc, path))))
+                continue
+            if not any((path / m).exists() for m in _RUN_MARKERS):
+                raise ConfigError(
+                    f"{path}: not a tactilecli run or experiment (expected experiment.json, or one of "
+                    f"{', '.join(_RUN_MARKERS)} inside)"
+                )
+            result.runs.append(read_run(path))
+            continue
+        if path.suffix == ".parquet":
+            _check_parquet(path)
+            root = path.parent.parent if path.parent.name == "embed" else path.parent
+            run = loose.setdefault(root, Run(root, *_run_label(root)))
+            run.embeds[path.stem] = path
+            continue
+        doc = read_json(path)
+        kind = check(doc, path)
+        if kind == "experiment":
+            result.experiments.append(Experiment(path.parent, doc, _runs_of_experiment(path.parent, _suite(doc, path.parent))))
+            continue
+        root = path.parent.parent if path.parent.name in (*_FOLDER_KIND, "embed") else path.parent
+        run = loose.setdefault(root, Run(root, *_run_label(root)))
+        _add_file(run, path, doc, kind)
+    result.runs.extend(loose.values())
+    return result

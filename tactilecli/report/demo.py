@@ -1,0 +1,170 @@
+"""``run_demo``: the whole representation pipeline on the small synthetic benchmark, then a report.
+
+Stages and what marks each complete (a complete stage is skipped, so a crashed demo resumes)::
+
+    benchmark   OUT/benchmark/benchmark.json         tactilecli.world.benchmark.build_benchmark
+    dataset     OUT/dataset/manifest.json            tactilecli.dataset.ingest
+    train       OUT/run/model.safetensors            tactilecli.train.train_rep (resumes from checkpoints/)
+    evaluate    OUT/run/eval/{seen,unseen}.json      tactilecli.evaluate.evaluate
+    decode      OUT/run/decode/paraphrases-*.json    tactilecli.evaluate.decode(vocab="paraphrases")
+    stream      OUT/run/stream/{seen,unseen}.json    tactilecli.evaluate.decode(stream=True)
+    embed       OUT/run/embed/{seen,unseen}.parquet  tactilecli.evaluate.embed
+    report      OUT/report/index.html                tactilecli.report.build_report (always rebuilt)
+
+A result document that a library function returns but does not write is written here, atomically,
+at the path docs/architecture.md gives it.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import os
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from tactilecli.errors import ConfigError, TactileError
+
+__all__ = ["SPLITS", "STAGES", "DemoResult", "run_demo"]
+
+#: ``(done, total, status)``, as every long-running library function takes it.
+ProgressFn = Callable[[int, int | None, str], None]
+#: Given a stage name, a context manager yielding that stage's ProgressFn (the CLI's progress bar).
+StageProgress = Callable[[str], Any]
+
+SPLITS: tuple[str, ...] = ("seen", "unseen")
+STAGES: tuple[str, ...] = ("benchmark", "dataset", "train", "evaluate", "decode", "stream", "embed", "report")
+
+
+@dataclass
+class DemoResult:
+    out: Path
+    report: Path
+    accuracy: dict[str, dict[str, float]]  # split -> {axis..., "mean"}
+    stages: list[dict[str, Any]] = field(default_factory=list)  # {"stage", "status": ran|skipped, "seconds"}
+    total_s: float = 0.0
+
+
+def _call(module: str, name: str) -> Callable[..., Any]:
+    try:
+        return getattr(importlib.import_module(module), name)  # type: ignore[no-any-return]
+    except (ImportError, AttributeError) as exc:
+        raise ConfigError(f"demo: needs {module}.{name}, which this installation lacks ({exc})") from exc
+
+
+def _doc_ok(path: Path, kind: str) -> bool:
+    """A stage's JSON is complete when it parses and has the expected kind."""
+    try:
+        return json.loads(path.read_text(encoding="utf-8")).get("kind") == kind
+    except (OSError, ValueError, AttributeError):
+        return False
+
+
+def _write_doc(path: Path, doc: Any, kind: str) -> None:
+    """Write a returned result document unless the library already wrote a complete one."""
+    if _doc_ok(path, kind):
+        return
+    if not isinstance(doc, dict) or doc.get("kind") != kind:
+        raise ConfigError(f"demo: expected a {kind!r} document for {path}, the library returned {type(doc).__name__}"
+                          f" with kind {doc.get('kind') if isinstance(doc, dict) else None!r}")
+    from tactilecli.cli._common import to_jsonable  # plain-JSON conversion (numpy, NaN)
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".partial")
+    tmp.write_text(json.dumps(to_jsonable(doc), indent=2) + "\n", encoding="utf-8")
+    os.replace(tmp, path)
+
+
+@contextmanager
+def _no_progress(_: str) -> Iterator[ProgressFn]:
+    yield lambda done, total, status: None
+
+
+def run_demo(
+    out: Path | str,
+    *,
+    jobs: int = 1,
+    stage_progress: StageProgress | None = None,
+    on_stage: Callable[[str, str, float], None] | None = None,
+) -> DemoResult:
+    """Run every stage into ``out``; skip those already complete; return accuracies and the report path.
+
+    ``stage_progress(name)`` is entered around each stage that runs and yields its ProgressFn;
+    ``on_stage(name, status, seconds)`` is called after each stage with ``"ran"`` or ``"skipped"``.
+    """
+    if jobs < 1:
+        raise ConfigError(f"--jobs {jobs}: expected a positive number of worker processes")
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out {out}: exists and is not a folder (expected a folder for the demo)")
+    out.mkdir(parents=True, exist_ok=True)
+    bench, data, run, report_dir = out / "benchmark", out / "dataset", out / "run", out / "report"
+    progress = stage_progress or _no_progress
+    result = DemoResult(out=out, report=report_dir / "index.html", accuracy={})
+    t_start = time.perf_counter()
+
+    def stage(name: str, done: bool, fn: Callable[[ProgressFn], None]) -> None:
+        t0 = time.perf_counter()
+        if done:
+            status = "skipped"
+        else:
+            with progress(name) as cb:
+                try:
+                    fn(cb)
+                except TactileError as exc:
+                    raise type(exc)(f"demo stage {name}: {exc}") from exc
+            status = "ran"
+        secs = time.perf_counter() - t0
+        result.stages.append({"stage": name, "status": status, "seconds": round(secs, 2)})
+        if on_stage is not None:
+            on_stage(name, status, secs)
+
+    stage("benchmark", (bench / "benchmark.json").is_file(),
+          lambda cb: _call("tactilecli.world.benchmark", "build_benchmark")(bench, preset="small", jobs=jobs, on_progress=cb))
+    stage("dataset", (data / "manifest.json").is_file(),
+          lambda cb: _call("tactilecli.dataset", "ingest")([bench], data, jobs=jobs, on_progress=cb))
+    stage("train", (run / "model.safetensors").is_file(),
+          lambda cb: _call("tactilecli.train", "train_rep")(
+              data, run, preset="cpu", resume=(run / "checkpoints" / "last.json").is_file(), on_progress=cb))
+
+    def split_stage(name: str, path: Callable[[str], Path], kind: str, fn: Callable[[str], Any]) -> None:
+        todo = [s for s in SPLITS if not (_doc_ok(path(s), kind) if kind else path(s).is_file())]
+
+        def work(cb: ProgressFn) -> None:
+            for i, split in enumerate(todo):
+                cb(i, len(todo), split)
+                doc = fn(split)
+                if kind:
+                    _write_doc(path(split), doc, kind)
+                elif not path(split).is_file():
+                    raise ConfigError(f"demo: {name} for split {split!r} did not write {path(split)}")
+            cb(len(todo), len(todo), "done")
+
+        stage(name, not todo, work)
+
+    evaluate = lambda s: _call("tactilecli.evaluate", "evaluate")(run, data, split=s)  # noqa: E731
+    decode = lambda s: _call("tactilecli.evaluate", "decode")(run, data, split=s, vocab="paraphrases")  # noqa: E731
+    stream = lambda s: _call("tactilecli.evaluate", "decode")(run, data, split=s, stream=True)  # noqa: E731
+    embed = lambda s: _call("tactilecli.evaluate", "embed")(run, data, split=s, out=run / "embed" / f"{s}.parquet")  # noqa: E731
+    split_stage("evaluate", lambda s: run / "eval" / f"{s}.json", "evaluation", evaluate)
+    split_stage("decode", lambda s: run / "decode" / f"paraphrases-{s}.json", "decode", decode)
+    split_stage("stream", lambda s: run / "stream" / f"{s}.json", "stream", stream)
+    split_stage("embed", lambda s: run / "embed" / f"{s}.parquet", "", embed)
+
+    def report(cb: ProgressFn) -> None:
+        from tactilecli.report.builder import build_report
+
+        cb(0, 1, "figures")
+        result.report = build_report([run], report_dir)
+        cb(1, 1, "done")
+
+    stage("report", False, report)
+    for split in SPLITS:
+        doc = json.loads((run / "eval" / f"{split}.json").read_text(encoding="utf-8"))
+        result.accuracy[split] = {k: float(v) for k, v in doc["accuracy"].items() if v is not None}
+    result.total_s = time.perf_counter() - t_start
+    return result

@@ -1,0 +1,191 @@
+"""The embedding figure: UMAP of object embeddings together with the text anchors, one panel per axis.
+
+Reads ``RUN/embed/<split>.parquet`` (``trial_id``, labels, ``embedding`` list<float32>, optionally
+``embedding_<axis>`` per-axis projections) and ``RUN/anchors.safetensors``. umap-learn is imported
+only when a figure is drawn (its import and numba JIT take seconds); with too few points for
+UMAP's neighbour graph the panel falls back to a PCA projection and says so.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tactilecli.errors import ConfigError
+from tactilecli.labels import AXES, AXIS_CLASSES
+
+__all__ = ["EmbedTable", "embedding_figure", "read_anchors", "read_embed_table"]
+
+#: UMAP neighbourhood size for many points; reduced to fit fewer.
+N_NEIGHBORS = 15
+#: Modest optimisation length: the figure is for looking at, not for benchmarking UMAP.
+N_EPOCHS = 200
+#: Below this many points UMAP's spectral layout is unreliable; PCA is drawn instead.
+MIN_UMAP_POINTS = 6
+
+
+@dataclass
+class EmbedTable:
+    """One split's embeddings. ``vectors[axis]``: float32 (N, D) used for that axis' panel."""
+
+    path: Path
+    trial_ids: list[str]
+    labels: dict[str, list[str | None]]  # axis -> N labels
+    vectors: dict[str, np.ndarray]
+    selected: list[Any] | None  # per trial: the parquet's selected-token value, as read
+
+
+def _labels_from_row(value: Any) -> dict[str, Any]:
+    if isinstance(value, str):
+        try:
+            value = json.loads(value)
+        except json.JSONDecodeError:
+            return {}
+    if isinstance(value, dict):
+        return value
+    return {}
+
+
+def read_embed_table(path: Path) -> EmbedTable:
+    """Read one embedding Parquet file into :class:`EmbedTable`."""
+    import pandas as pd
+
+    try:
+        df = pd.read_parquet(path)
+    except Exception as exc:
+        raise ConfigError(f"{path}: cannot read the embedding table ({type(exc).__name__}: {exc})") from exc
+    n = len(df)
+    if n == 0:
+        raise ConfigError(f"{path}: the embedding table has no rows (expected one row per trial)")
+    labels: dict[str, list[str | None]] = {}
+    parsed = [_labels_from_row(v) for v in df["labels"]] if "labels" in df.columns else [{}] * n
+    for axis in AXES:
+        if axis in df.columns:
+            labels[axis] = [None if v is None else str(v) for v in df[axis]]
+        else:
+            labels[axis] = [None if p.get(axis) is None else str(p.get(axis)) for p in parsed]
+    vectors: dict[str, np.ndarray] = {}
+    for axis in AXES:
+        col = f"embedding_{axis}" if f"embedding_{axis}" in df.columns else "embedding"
+        if col not in df.columns:
+            continue
+        try:
+            arr = np.stack([np.asarray(v, dtype=np.float32) for v in df[col]])
+        except ValueError as exc:
+            raise ConfigError(f"{path}: column {col!r} holds vectors of different lengths ({exc})") from exc
+        if arr.ndim != 2:
+            raise ConfigError(f"{path}: column {col!r} has shape {arr.shape}, expected (n_trials, dim)")
+        if not np.all(np.isfinite(arr)):
+            raise ConfigError(f"{path}: column {col!r} holds NaN or infinite values")
+        vectors[axis] = arr
+    sel_col = next((c for c in ("selected_tokens", "selected", "tokens", "selected_windows") if c in df.columns), None)
+    selected = list(df[sel_col]) if sel_col else None
+    return EmbedTable(path, [str(t) for t in df["trial_id"]], labels, vectors, selected)
+
+
+def read_anchors(path: Path) -> dict[str, tuple[list[str], np.ndarray]]:
+    """Text anchors per axis: ``{axis: (classes, float32 (C, D))}`` from ``anchors.safetensors``.
+
+    Accepted tensor names: ``<axis>`` with shape (n_classes, D) in ``AXIS_CLASSES`` order, or
+    ``<axis>/<class>`` (also ``.`` or ``:`` as separator) with shape (D,) or (n_prompts, D),
+    prompts averaged. Unrecognised layouts give an empty result (the figure then shows objects only).
+    """
+    from safetensors.numpy import load_file
+
+    try:
+        tensors = load_file(str(path))
+    except Exception as exc:
+        raise ConfigError(f"{path}: not a safetensors file ({type(exc).__name__}: {exc})") from exc
+    out: dict[str, tuple[list[str], np.ndarray]] = {}
+    for axis in AXES:
+        classes = list(AXIS_CLASSES[axis])
+        if axis in tensors and tensors[axis].ndim == 2 and tensors[axis].shape[0] == len(classes):
+            out[axis] = (classes, tensors[axis].astype(np.float32))
+            continue
+        found, vecs = [], []
+        for cls in classes:
+            for sep in ("/", ".", ":"):
+                t = tensors.get(f"{axis}{sep}{cls}")
+                if t is not None:
+                    found.append(cls)
+                    vecs.append(t.astype(np.float32).reshape(-1, t.shape[-1]).mean(axis=0))
+                    break
+        if found:
+            out[axis] = (found, np.stack(vecs))
+    return out
+
+
+def _project(x: np.ndarray, seed: int) -> tuple[np.ndarray, str]:
+    """2-D layout of the rows of ``x`` (cosine geometry): UMAP, or PCA when there are too few rows."""
+    xn = x / np.maximum(np.linalg.norm(x, axis=1, keepdims=True), 1e-12)
+    n = xn.shape[0]
+    if n < MIN_UMAP_POINTS:
+        centred = xn - xn.mean(axis=0)
+        if n < 2 or not np.any(centred):
+            return np.zeros((n, 2)), "PCA"
+        _, _, vt = np.linalg.svd(centred, full_matrices=False)
+        proj = centred @ vt[:2].T
+        if proj.shape[1] < 2:
+            proj = np.pad(proj, ((0, 0), (0, 2 - proj.shape[1])))
+        return proj, "PCA (too few points for UMAP)"
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        import umap
+
+        reducer = umap.UMAP(
+            n_neighbors=max(2, min(N_NEIGHBORS, n - 1)),
+            n_components=2,
+            metric="euclidean",  # on unit vectors: monotone in cosine distance
+            n_epochs=N_EPOCHS,
+            init="random" if n < 4 * N_NEIGHBORS else "spectral",
+            random_state=seed,
+            min_dist=0.2,
+        )
+        return np.asarray(reducer.fit_transform(xn)), "UMAP"
+
+
+def embedding_figure(table: EmbedTable, anchors: dict[str, tuple[list[str], np.ndarray]], out: Path, *, title: str, seed: int = 0) -> tuple[Path, list[str]]:
+    """Draw one panel per axis; return the PNG path and notes (dimension mismatches, fallbacks)."""
+    from tactilecli.report.figures import _plt, _save
+
+    plt = _plt()
+    axes = [a for a in AXES if a in table.vectors]
+    notes: list[str] = []
+    fig, axs = plt.subplots(1, len(axes), figsize=(3.4 * len(axes), 3.4), squeeze=False)
+    cmap = plt.get_cmap("tab10")
+    for ax, axis in zip(axs[0], axes, strict=True):
+        obj = table.vectors[axis]
+        classes, anc = anchors.get(axis, ([], np.zeros((0, obj.shape[1]), np.float32)))
+        if anc.shape[0] and anc.shape[1] != obj.shape[1]:
+            notes.append(f"{axis}: anchors have dimension {anc.shape[1]}, embeddings {obj.shape[1]}; anchors not drawn")
+            classes, anc = [], np.zeros((0, obj.shape[1]), np.float32)
+        xy, method = _project(np.concatenate([obj, anc]) if anc.shape[0] else obj, seed)
+        if method != "UMAP":
+            notes.append(f"{axis}: {method}")
+        labels = table.labels.get(axis) or [None] * len(obj)
+        order = list(AXIS_CLASSES[axis])
+        extra = sorted({lab for lab in labels if lab is not None and lab not in order})
+        palette = {c: cmap(i % 10) for i, c in enumerate(order + extra)}
+        for cls in order + extra + [None]:
+            idx = [i for i, lab in enumerate(labels) if lab == cls]
+            if not idx:
+                continue
+            ax.scatter(xy[idx, 0], xy[idx, 1], s=16, alpha=0.8,
+                       color=palette.get(cls, "#999999") if cls else "#999999", label=cls or "unlabelled")
+        for k, cls in enumerate(classes):
+            p = xy[len(obj) + k]
+            ax.scatter([p[0]], [p[1]], marker="*", s=180, color=palette.get(cls, "#999999"), edgecolor="black", zorder=4)
+            ax.annotate(f'"{cls}"', p, textcoords="offset points", xytext=(5, 5), fontsize=8, weight="bold")
+        ax.set_title(f"{axis} ({method})", fontsize=9)
+        ax.set_xticks([])
+        ax.set_yticks([])
+        ax.legend(fontsize=6, loc="best")
+    fig.suptitle(title + ("  (★ = text anchor)" if anchors else ""), fontsize=10)
+    fig.tight_layout()
+    return _save(fig, out), notes

@@ -1,0 +1,382 @@
+"""The report's sections, each built from what the inputs have; an absent input omits its section.
+
+Every builder returns a :class:`Section` or raises :class:`Omitted` with the reason shown on the
+page. Figures go to ``DIR/figures/``, tables to ``DIR/tables/`` (Markdown and CSV).
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from tactilecli.labels import AXES
+from tactilecli.report import figures as fig
+from tactilecli.report._aggregate import (
+    COLUMNS,
+    group_runs,
+    pool_accuracies,
+    pool_confusion,
+    pool_streams,
+    variant_stats,
+)
+from tactilecli.report._inputs import Inputs, Run
+from tactilecli.report.paper_numbers import (
+    EXPLORATION_TIME_S,
+    MULTISEED,
+    PAPER_LABEL,
+    POLICY_RESULTS,
+    REP_ABLATION,
+    VOCAB_ACCURACY,
+    PaperAccuracy,
+    match_context,
+    match_variant,
+)
+from tactilecli.report.tables import Table, fmt_count, fmt_mean_std, fmt_rate
+
+__all__ = ["SECTIONS", "Omitted", "Section"]
+
+_HEAD = ("Method (split)", "Content", "Fill Level", "Material", "Rigidity", "Avg.")
+_SPLIT_TAG = {"seen": "S", "unseen": "U"}
+
+
+class Omitted(Exception):
+    """A section has nothing to show; ``str()`` says which input would give it."""
+
+
+@dataclass
+class Section:
+    slug: str
+    title: str
+    intro: str = ""
+    figures: list[tuple[Path, str]] = field(default_factory=list)
+    tables: list[Table] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+
+
+def _slug(text: str) -> str:
+    return "".join(c if c.isalnum() else "-" for c in text.lower()).strip("-") or "x"
+
+
+def _acc_row(table: Table, label: str, stats: dict[str, tuple[float, float | None, int]]) -> None:
+    table.add(label, *(fmt_mean_std(stats[c][0], stats[c][1]) if c in stats else "–" for c in COLUMNS))
+
+
+def _paper_row(table: Table, ref: PaperAccuracy, split: str) -> None:
+    vals = getattr(ref, split)
+    table.add(f"{ref.label} ({_SPLIT_TAG[split]}), {PAPER_LABEL}", *(fmt_mean_std(*vals[c]) for c in COLUMNS), paper=True)
+
+
+def _paper_dict(ref: PaperAccuracy | None) -> dict[str, dict[str, tuple[float, float]]] | None:
+    return None if ref is None else {"seen": ref.seen, "unseen": ref.unseen}
+
+
+# -- per-axis accuracy ------------------------------------------------------------------------
+
+
+def accuracy(inputs: Inputs, out: Path) -> Section:
+    sec = Section("accuracy", "Per-axis property accuracy",
+                  "Mean over seeds with ±1 sample standard deviation (error bars need two or more seeds). "
+                  "Black diamonds and italic rows are the paper's real-robot numbers for the matching variant.")
+    for exp in inputs.experiments:
+        variants = [(v.get("label") or v["name"], variant_stats(v)) for v in exp.doc["variants"]]
+        refs = [match_variant(v["name"]) or match_variant(v.get("label") or "") for v in exp.doc["variants"]]
+        suite = exp.suite
+        mirrors = "multiseed" if any(r and r.key == "ce" for r in refs) else "rep-ablation"
+        png = fig.accuracy_bars(variants, out / "figures" / f"accuracy-{_slug(suite)}.png",
+                                title=f"experiment {suite}: per-axis accuracy", paper=[_paper_dict(r) for r in refs])
+        sec.figures.append((png, f"Experiment `{suite}` ({exp.path}): per-axis accuracy per variant, seen and unseen "
+                                 f"(the paper's figure 4 a-d layout)."))
+        table = Table(f"experiment-{_slug(suite)}", f"Experiment {suite} (layout of the paper's table {mirrors})", _HEAD,
+                      note=f"Seeds: {exp.doc.get('seeds', 'n/a')}. Avg. std is across per-seed averages.")
+        for (label, stats), ref in zip(variants, refs, strict=True):
+            for split in ("seen", "unseen"):
+                if split in stats:
+                    _acc_row(table, f"{label} ({_SPLIT_TAG[split]})", stats[split])
+                    if ref is not None:
+                        _paper_row(table, ref, split)
+        sec.tables.append(table)
+    groups = {k: v for k, v in group_runs(inputs.runs).items() if any(r.evals for r in v)}
+    if groups:
+        variants, refs = [], []
+        table = Table("runs-accuracy", "Runs: per-axis accuracy (RUN/eval)", _HEAD,
+                      note="Runs in DIR/<variant>/seed<k>/ folders are pooled as seeds of <variant>. Italic rows: the "
+                           "paper's row of the same name, else its full model.")
+        for label, runs in groups.items():
+            by_split = {}
+            ref = match_variant(label) or match_variant("ours")
+            for split in ("seen", "unseen", *sorted({s for r in runs for s in r.evals} - {"seen", "unseen"})):
+                docs = [r.evals[split] for r in runs if split in r.evals]
+                if not docs:
+                    continue
+                stats = pool_accuracies(docs)
+                by_split[split] = stats
+                _acc_row(table, f"{label} ({_SPLIT_TAG.get(split, split)})", stats)
+                base = pool_accuracies(docs, "majority_baseline")
+                if base:
+                    _acc_row(table, f"  majority baseline ({_SPLIT_TAG.get(split, split)})", base)
+                if ref is not None and split in ("seen", "unseen"):
+                    _paper_row(table, ref, split)
+            variants.append((label, by_split))
+            refs.append(_paper_dict(ref))
+        png = fig.accuracy_bars(variants, out / "figures" / "accuracy-runs.png", title="runs: per-axis accuracy", paper=refs)
+        sec.figures.append((png, "Runs: per-axis accuracy, seen and unseen; diamonds: the paper's full model "
+                                 "(or the matching ablation row)."))
+        sec.tables.append(table)
+    if not sec.figures:
+        raise Omitted("no experiment.json and no RUN/eval/<split>.json among the inputs")
+    return sec
+
+
+def confusion(inputs: Inputs, out: Path) -> Section:
+    sec = Section("confusion", "Confusion matrices", "Counts summed over seeds; colour is the row-normalised rate.")
+    for label, runs in group_runs(inputs.runs).items():
+        for split in sorted({s for r in runs for s in r.evals}):
+            mats = pool_confusion([r.evals[split] for r in runs if split in r.evals])
+            if not mats:
+                continue
+            png = fig.confusion_matrices(mats, out / "figures" / f"confusion-{_slug(label)}-{_slug(split)}.png",
+                                         title=f"{label}, {split} (n={sum(split in r.evals for r in runs)} runs)")
+            sec.figures.append((png, f"{label}: confusion matrices per axis on the {split} split."))
+    if not sec.figures:
+        raise Omitted("no RUN/eval/<split>.json with a 'confusion' field among the inputs")
+    return sec
+
+
+def training(inputs: Inputs, out: Path) -> Section:
+    runs = [r for r in inputs.runs if r.metrics and r.metrics["epochs"]]
+    if not runs:
+        raise Omitted("no RUN/metrics.json with epochs among the inputs")
+    sec = Section("training", "Training")
+    png = fig.training_curves([(f"{r.label}" + (f" seed{r.seed}" if r.seed is not None else ""), r.metrics["epochs"]) for r in runs],
+                              out / "figures" / "training.png")
+    sec.figures.append((png, "Training loss and validation accuracy (axis average) per epoch."))
+    table = Table("training", "Training: last epoch", ("Run", "Epochs", "Loss", "Val. acc. (avg.)", "Time (s)"))
+    for r in runs:
+        last = r.metrics["epochs"][-1]
+        total = sum(float(e.get("time_s") or 0.0) for e in r.metrics["epochs"])
+        val = (last.get("val_accuracy") or {}).get("mean")
+        table.add(str(r.path.name if r.seed is None else f"{r.label}/seed{r.seed}"), str(len(r.metrics["epochs"])),
+                  "–" if last.get("loss") is None else f"{last['loss']:.4f}", fmt_mean_std(val), f"{total:.1f}")
+    sec.tables.append(table)
+    return sec
+
+
+def _embed_runs(inputs: Inputs) -> list[Run]:
+    return [r for r in inputs.all_runs() if r.embeds]
+
+
+def embedding(inputs: Inputs, out: Path) -> Section:
+    from tactilecli.report.embedding import embedding_figure, read_anchors, read_embed_table
+
+    runs = _embed_runs(inputs)
+    if not runs:
+        raise Omitted("no RUN/embed/<split>.parquet among the inputs")
+    run = runs[0]
+    anchors = read_anchors(run.anchors) if run.anchors else {}
+    sec = Section("embedding", "Embedding space",
+                  f"UMAP of the object embeddings of run {run.path} together with its text anchors (★), one panel per "
+                  "axis, coloured by the true label (the paper's embedding figure).")
+    if not anchors:
+        sec.notes.append("no usable RUN/anchors.safetensors: only object embeddings are drawn")
+    for split in sorted(run.embeds, key=lambda s: (s not in ("seen", "unseen"), s)):
+        table = read_embed_table(run.embeds[split])
+        png, notes = embedding_figure(table, anchors, out / "figures" / f"embedding-{_slug(split)}.png",
+                                      title=f"{run.label}, {split} split ({len(table.trial_ids)} trials)")
+        sec.figures.append((png, f"Embeddings of the {split} split with text anchors."))
+        sec.notes += [f"{split}: {n}" for n in notes]
+    return sec
+
+
+def tokens(inputs: Inputs, out: Path) -> Section:
+    from tactilecli.report.embedding import read_embed_table
+    from tactilecli.report.tokens import ep_counts, open_dataset_of, parse_tokens, trial_timeline
+
+    sec = Section("tokens", "Token selection",
+                  "Which windows the token learner kept: one trial's timeline, and over a split the EPs the "
+                  "selected tokens come from (the paper's figure 4 h).")
+    counts_by_split: dict[str, Counter[str]] = {}
+    timeline_done = False
+    for run in _embed_runs(inputs):
+        dataset = None
+        for split in sorted(run.embeds, key=lambda s: (s not in ("seen", "unseen"), s)):
+            table = read_embed_table(run.embeds[split])
+            if table.selected is None:
+                continue
+            if dataset is None:
+                dataset = open_dataset_of(run.config, run.path) or False
+            per_trial = [parse_tokens(v) for v in table.selected]
+            counts_by_split.setdefault(split, Counter()).update(ep_counts(per_trial, table.trial_ids, dataset or None))
+            if not timeline_done and per_trial and per_trial[0]:
+                segs, streams, picked, note = trial_timeline(table.trial_ids[0], per_trial[0], dataset or None)
+                if picked:
+                    png = fig.token_timeline(table.trial_ids[0], segs, streams, picked, out / "figures" / "token-timeline.png")
+                    sec.figures.append((png, f"Trial {table.trial_ids[0]} ({split} split, run {run.label}): {note}."))
+                    timeline_done = True
+    for split, counts in counts_by_split.items():
+        if sum(counts.values()):
+            png = fig.ep_histogram(dict(counts), out / "figures" / f"token-eps-{_slug(split)}.png",
+                                   title=f"EPs of the selected tokens, {split} split")
+            sec.figures.append((png, f"Share of selected tokens per EP over the {split} split ({sum(counts.values())} tokens)."))
+    if not sec.figures:
+        raise Omitted("no selected tokens (column 'selected_tokens' of RUN/embed/<split>.parquet) among the inputs")
+    return sec
+
+
+def stream(inputs: Inputs, out: Path) -> Section:
+    curves: dict[str, list[fig.Curve]] = {}
+    table = Table("stream", "Accuracy vs exploration time (axis average)",
+                  ("Variant (split)", "Points", "t_s", "fraction", "accuracy (mean ± std)"))
+    for label, runs in group_runs(inputs.all_runs()).items():
+        for split in sorted({s for r in runs for s in r.streams}):
+            c = pool_streams(label, [r.streams[split] for r in runs if split in r.streams])
+            if c is None:
+                continue
+            curves.setdefault(split, []).append(c)
+            for i in range(len(c.t_s)):
+                table.add(f"{label} ({split})" if i == 0 else "", str(i + 1), f"{c.t_s[i]:.1f}", f"{c.fraction[i]:.2f}",
+                          fmt_mean_std(float(c.mean[i]), float(c.std[i]) if c.n_seeds > 1 else None))
+    if not curves:
+        raise Omitted("no RUN/stream/<split>.json among the inputs")
+    sec = Section("stream", "Accuracy vs exploration time",
+                  "Streaming decode with a causal top-K token buffer; mean over seeds with a ±1 std band, for "
+                  "every variant that has stream results (the model and the CE baseline when both are given). "
+                  f"Paper (real robot): full exploration takes {EXPLORATION_TIME_S['all EPs'][0]:.0f} ± "
+                  f"{EXPLORATION_TIME_S['all EPs'][1]:.0f} s per object.")
+    order = sorted(curves, key=lambda s: (s not in ("seen", "unseen"), s))
+    png = fig.stream_curves({s: curves[s] for s in order}, out / "figures" / "stream.png")
+    sec.figures.append((png, "Axis-average accuracy against the fraction of the full exploration time."))
+    sec.tables.append(table)
+    return sec
+
+
+_VOCAB_ORDER = ("training", "paraphrases", "strict")
+
+
+def vocab(inputs: Inputs, out: Path) -> Section:
+    sec = Section("vocab", "Open-vocabulary decoding",
+                  "Axis-average accuracy when decoding with the training prompts, with the paraphrase vocabulary "
+                  "and with its strict subset (paraphrases sharing no word stem with a training prompt).")
+    table = Table("vocab", "Open-vocabulary decoding (axis average)",
+                  ("Run / vocabulary", "Seen", "Unseen", f"Seen, {PAPER_LABEL}", f"Unseen, {PAPER_LABEL}"))
+    rows_all = []
+    for label, runs in group_runs(inputs.all_runs()).items():
+        vocabs = sorted({v for r in runs for v, _ in r.decodes}, key=lambda v: (_VOCAB_ORDER.index(v) if v in _VOCAB_ORDER else 9, v))
+        if not vocabs:
+            continue
+        fallback = "training" not in vocabs and any(r.evals for r in runs)
+        if fallback:
+            vocabs = ["training", *vocabs]
+        rows = []
+        for v in vocabs:
+            stats = {}
+            for split in ("seen", "unseen"):
+                if v == "training" and fallback:
+                    docs = [r.evals[split] for r in runs if split in r.evals]
+                else:
+                    docs = [r.decodes[(v, split)] for r in runs if (v, split) in r.decodes]
+                if docs:
+                    stats[split] = pool_accuracies(docs)["mean"] if "mean" in pool_accuracies(docs) else None
+            stats = {k: s for k, s in stats.items() if s is not None}
+            rows.append((v, stats))
+            p = VOCAB_ACCURACY.get(v)
+            table.add(f"{label} / {v}" + (" (from RUN/eval)" if v == "training" and fallback else ""),
+                      *(fmt_mean_std(stats[s][0], stats[s][1]) if s in stats else "–" for s in ("seen", "unseen")),
+                      *(f"{x:.2f}" for x in p) if p else ("–", "–"))
+        rows_all.append((label, rows))
+    if not rows_all:
+        raise Omitted("no RUN/decode/<vocab>-<split>.json among the inputs")
+    for label, rows in rows_all:
+        png = fig.vocab_bars(rows, out / "figures" / f"vocab-{_slug(label)}.png", paper=VOCAB_ACCURACY)
+        sec.figures.append((png, f"{label}: accuracy per decoding vocabulary; diamonds: {PAPER_LABEL}."))
+    sec.tables.append(table)
+    return sec
+
+
+_POLICY_HEAD = ("Method", "Strategy count", "Strategy rate", "Overall count", "Overall rate")
+
+
+def policy(inputs: Inputs, out: Path) -> Section:
+    docs = [(r, d) for r in inputs.all_runs() for d in r.rollouts]
+    if not docs:
+        raise Omitted("no RUN/rollouts/<task>-<objects>.json among the inputs")
+    sec = Section("policy", "Policy results",
+                  "Decision (strategy) and overall task success, seen and unseen objects, in the layout of the "
+                  f"paper's table policy-results-all; italic rows are {PAPER_LABEL} for the same context.")
+    tasks = sorted({d["task"] for _, d in docs})
+    for task in tasks:
+        table = Table(f"policy-{_slug(task)}", f"Policy results: {task}", _POLICY_HEAD)
+        strat = Table(f"policy-{_slug(task)}-per-strategy", f"Policy results per strategy: {task}",
+                      ("Run / context / objects / strategy", "Decision", "Rate", "Overall", "Rate"))
+        for objects in sorted({d["objects"] for _, d in docs if d["task"] == task}, key=lambda o: (o != "seen", o)):
+            table.heading(f"{objects.capitalize()} objects")
+            for run, d in [(r, d) for r, d in docs if d["task"] == task and d["objects"] == objects]:
+                dec, ov = d["decision"], d["overall"]
+                table.add(f"{d['context']} context ({run.label})", fmt_count(dec["success"], dec["total"]),
+                          fmt_rate(dec["success"], dec["total"]), fmt_count(ov["success"], ov["total"]),
+                          fmt_rate(ov["success"], ov["total"]))
+                ref = match_context(task, objects, d["context"])
+                if ref is not None:
+                    table.add(f"{ref.label}, {PAPER_LABEL}", fmt_count(*ref.strategy), fmt_rate(*ref.strategy),
+                              fmt_count(*ref.overall), fmt_rate(*ref.overall), paper=True)
+                for name, s in sorted((d.get("per_strategy") or {}).items()):
+                    sd, so = s.get("decision"), s.get("overall")
+                    strat.add(f"{run.label} / {d['context']} / {objects} / {name}",
+                              fmt_count(sd["success"], sd["total"]) if sd else "–", fmt_rate(sd["success"], sd["total"]) if sd else "–",
+                              fmt_count(so["success"], so["total"]) if so else "–", fmt_rate(so["success"], so["total"]) if so else "–")
+        sec.tables.append(table)
+        if strat.rows:
+            sec.tables.append(strat)
+    return sec
+
+
+def paper(inputs: Inputs, out: Path) -> Section:
+    """The paper's numbers in its own layouts, always shown, always labelled."""
+    sec = Section("paper", f"The paper's numbers ({PAPER_LABEL})",
+                  "Real-robot results from the paper (Franka Panda, contact microphones in fin-ray fingers, 136 "
+                  "exploration trials, eight seeds). They are not produced by this toolkit's synthetic world and "
+                  "are shown only for comparison.")
+    t = Table("paper-rep-ablation", f"rep-ablation ({PAPER_LABEL})", _HEAD)
+    group = ""
+    for ref in REP_ABLATION:
+        if ref.group != group:
+            t.heading(ref.group)
+            group = ref.group
+        for split in ("seen", "unseen"):
+            t.add(f"{ref.label} ({_SPLIT_TAG[split]})", *(fmt_mean_std(*getattr(ref, split)[c]) for c in COLUMNS), paper=True)
+    sec.tables.append(t)
+    t = Table("paper-multiseed", f"multiseed ({PAPER_LABEL})", _HEAD)
+    for ref in MULTISEED:
+        for split in ("seen", "unseen"):
+            t.add(f"{ref.label} ({_SPLIT_TAG[split]})", *(fmt_mean_std(*getattr(ref, split)[c]) for c in COLUMNS), paper=True)
+    sec.tables.append(t)
+    t = Table("paper-vocab", f"Open-vocabulary decoding ({PAPER_LABEL})", ("Vocabulary", "Seen", "Unseen"))
+    for v, (s, u) in VOCAB_ACCURACY.items():
+        t.add(v, f"{s:.2f}", f"{u:.2f}", paper=True)
+    sec.tables.append(t)
+    for task, rows in POLICY_RESULTS.items():
+        t = Table(f"paper-policy-{task}", f"policy-results-all, {task} ({PAPER_LABEL})", _POLICY_HEAD)
+        objects = ""
+        for r in rows:
+            if r.objects != objects:
+                t.heading(f"{r.objects.capitalize()} objects")
+                objects = r.objects
+            t.add(r.label, fmt_count(*r.strategy), fmt_rate(*r.strategy), fmt_count(*r.overall), fmt_rate(*r.overall), paper=True)
+        sec.tables.append(t)
+    return sec
+
+
+#: Section builders in page order.
+SECTIONS = (
+    ("accuracy", "Per-axis property accuracy", accuracy),
+    ("confusion", "Confusion matrices", confusion),
+    ("vocab", "Open-vocabulary decoding", vocab),
+    ("stream", "Accuracy vs exploration time", stream),
+    ("embedding", "Embedding space", embedding),
+    ("tokens", "Token selection", tokens),
+    ("policy", "Policy results", policy),
+    ("training", "Training", training),
+    ("paper", "The paper's numbers", paper),
+)
+
+assert all(a in COLUMNS for a in AXES)

@@ -1,0 +1,100 @@
+"""Run the scripted expert through a :class:`TaskEnv`: one plan per target object (a segment).
+
+A segment is the expert's whole handling of one target object (approach, grasp, carry, place,
+return home) followed by ``idle_steps`` steps whose action repeats the last target, so a
+policy learns to signal "done". Segments follow each other in the object order of the scene.
+Open-box has one segment per box: for an empty box the segment is idle (the paper's "no action").
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+
+import numpy as np
+
+from tactilecli.world.scenes.env import Observation, TaskEnv
+from tactilecli.world.scenes.expert import Expert
+from tactilecli.world.scenes.tasks import expected_strategy
+
+__all__ = ["Segment", "StepRecord", "expert_plan", "run_expert"]
+
+
+@dataclass(frozen=True)
+class Segment:
+    """One target object's part of an episode: steps [first, first + n)."""
+
+    index: int
+    object_index: int
+    strategy: str
+    first_step: int
+    n_steps: int
+
+
+@dataclass
+class StepRecord:
+    """What the recorder writes per step: the observation before the action, and the action."""
+
+    step: int
+    segment: int
+    obs: Observation
+    action: np.ndarray
+    target_xyz: np.ndarray
+
+
+def expert_plan(expert: Expert, task: str, i: int, strategy: str) -> Iterator[np.ndarray]:
+    """The expert's actions for object ``i`` under ``strategy``."""
+    if task in ("rearrange", "rearrange-coffee"):
+        grasp, place = strategy.split("_", 1)
+        yield from expert.pick(i, grasp)
+        yield from expert.place(i, grasp, place)
+        yield from expert.home()
+    elif task == "pour":
+        if strategy == "side_pour_recycle":
+            yield from expert.pick(i, "side")
+            yield from expert.pour(i)
+            yield from expert.place(i, "side", "recycle")
+        else:
+            yield from expert.pick(i, "top")
+            yield from expert.place(i, "top", "recycle")
+        yield from expert.home()
+    else:
+        if strategy == "open":
+            yield from expert.open_box(i)
+            yield from expert.home()
+
+
+def run_expert(env: TaskEnv, *, on_step: Callable[[StepRecord], None] | None = None,
+               strategies: list[str] | None = None) -> list[Segment]:
+    """Run one episode (``env`` already reset); ``strategies`` overrides the expert's choice
+    per object (scripted bad episodes for tests)."""
+    sim = env._require()
+    expert = Expert(sim)
+    segments: list[Segment] = []
+    obs = env._observe(None)
+    step = 0
+    for i, spec in enumerate(sim.specs):
+        strategy = strategies[i] if strategies is not None else expected_strategy(env.task, spec)
+        first = step
+        actions = list_or_gen(expert_plan(expert, env.task, i, strategy))
+        idle = env.task_spec.idle_steps
+        for action in _chain(actions, expert, idle):
+            if env.done:
+                break
+            target_xyz = sim.object_pose(i)[0]
+            rec = StepRecord(step, len(segments), obs, np.asarray(action, dtype=np.float64), target_xyz)
+            obs = env.step(action)
+            if on_step is not None:
+                on_step(rec)
+            step += 1
+        segments.append(Segment(len(segments), i, strategy, first, step - first))
+    return segments
+
+
+def list_or_gen(gen: Iterator[np.ndarray]) -> Iterator[np.ndarray]:
+    return gen
+
+
+def _chain(actions: Iterator[np.ndarray], expert: Expert, idle: int) -> Iterator[np.ndarray]:
+    yield from actions
+    yield from expert.idle(idle)

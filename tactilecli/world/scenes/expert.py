@@ -1,0 +1,265 @@
+"""The scripted expert: the right strategy from the hidden properties, motion by MuJoCo-side IK.
+
+Each motion is a Cartesian segment of the tool centre point with a minimum-jerk time profile
+and a slerp of orientation, turned into 15 Hz joint targets by damped-least-squares IK
+(warm-started from the previous step). The expert reacts to the simulation where a person
+teleoperating would (it keeps tilting while liquid still flows, up to a time limit).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from tactilecli.world.scenes.build import BOX_SIZE, HOME_Q
+from tactilecli.world.scenes.layout import BIN, PLACES, SINK
+from tactilecli.world.scenes.sim import CONTROL_HZ, MAX_WIDTH, SceneSim
+
+__all__ = ["Expert", "ExpertConfig", "SIDE_Q", "rot_side", "rot_top"]
+
+#: A posture with the hand horizontal, pointing forward (seed for side-grasp IK) (rad).
+SIDE_Q = (0.0, 0.3, 0.0, -2.0, 0.0, 0.75, 0.785)
+
+
+def rot_top(phi: float) -> np.ndarray:
+    """TCP orientation pointing down, fingers closing tangentially to the radial angle ``phi``."""
+    x = np.array([np.cos(phi), np.sin(phi), 0.0])
+    z = np.array([0.0, 0.0, -1.0])
+    return np.column_stack([x, np.cross(z, x), z])
+
+
+def rot_side(phi: float) -> np.ndarray:
+    """TCP orientation approaching horizontally along ``phi``, fingers closing tangentially."""
+    z = np.array([np.cos(phi), np.sin(phi), 0.0])
+    y = np.array([-np.sin(phi), np.cos(phi), 0.0])
+    return np.column_stack([np.cross(y, z), y, z])
+
+
+def rot_about_z(rot: np.ndarray, angle: float) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    return rot @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _slerp(r0: np.ndarray, r1: np.ndarray, s: float) -> np.ndarray:
+    q0, q1 = np.zeros(4), np.zeros(4)
+    mujoco.mju_mat2Quat(q0, r0.reshape(-1))
+    mujoco.mju_mat2Quat(q1, r1.reshape(-1))
+    if np.dot(q0, q1) < 0:
+        q1 = -q1
+    dot = float(np.clip(np.dot(q0, q1), -1.0, 1.0))
+    if dot > 0.9995:
+        q = q0 + s * (q1 - q0)
+    else:
+        th = np.arccos(dot)
+        q = (np.sin((1 - s) * th) * q0 + np.sin(s * th) * q1) / np.sin(th)
+    q /= np.linalg.norm(q)
+    out = np.zeros(9)
+    mujoco.mju_quat2Mat(out, q)
+    return out.reshape(3, 3)
+
+
+@dataclass(frozen=True)
+class ExpertConfig:
+    """Speeds and margins of the scripted expert (SI units)."""
+
+    speed_m_s: float = 0.25          # average Cartesian speed of free moves
+    approach_m: float = 0.10         # pre-grasp stand-off
+    lift_z_m: float = 0.30           # carry height of the TCP
+    squeeze_m: float = 0.012         # commanded width below the object's width
+    open_margin_m: float = 0.025     # opened width above the object's width
+    pour_angle_rad: float = 2.1      # wrist roll while pouring (~120 degrees)
+    pour_max_s: float = 5.0          # give up tilting after this long
+    settle_steps: int = 6            # steps to wait after closing / opening
+
+
+class Expert:
+    """Generates 15 Hz actions (8,) for one object and one strategy against a live :class:`SceneSim`."""
+
+    def __init__(self, sim: SceneSim, config: ExpertConfig | None = None) -> None:
+        self.sim = sim
+        self.cfg = config or ExpertConfig()
+        self._scratch = mujoco.MjData(sim.model)
+        self.q = np.asarray(sim.target[:7], dtype=float).copy()
+        self.width = float(sim.target[7])
+        self.ik_error_m = 0.0
+
+    # ------------------------------------------------------------------ primitives
+
+    def _action(self) -> np.ndarray:
+        return np.concatenate([self.q, [self.width]])
+
+    def move(self, pos: np.ndarray, rot: np.ndarray, *, duration_s: float | None = None) -> Iterator[np.ndarray]:
+        p0, r0 = self._fk(self.q)
+        dist = float(np.linalg.norm(pos - p0))
+        if duration_s is None:
+            duration_s = max(0.6, dist / self.cfg.speed_m_s)
+        n = max(1, int(round(duration_s * CONTROL_HZ)))
+        for k in range(1, n + 1):
+            s = k / n
+            s = 10 * s**3 - 15 * s**4 + 6 * s**5  # minimum jerk
+            p = p0 + s * (pos - p0)
+            r = _slerp(r0, rot, s)
+            self.q, err = self.sim.solve_ik(p, r, self.q, scratch=self._scratch, iters=40, rest=self.q)
+            self.ik_error_m = max(self.ik_error_m, err)
+            yield self._action()
+
+    def solve(self, pos: np.ndarray, rot: np.ndarray) -> np.ndarray:
+        """Best IK solution over a few seeds (current posture, top and side postures turned to the goal)."""
+        phi = float(np.arctan2(pos[1], pos[0]))
+        seeds = [self.q]
+        for base in (HOME_Q, SIDE_Q):
+            for roll in (0.0, np.pi / 2, -np.pi / 2):
+                seed = np.asarray(base, dtype=float).copy()
+                seed[0] = phi
+                seed[6] = np.clip(seed[6] + roll, -2.9, 2.9)
+                seeds.append(seed)
+        best, best_err = self.q, np.inf
+        for seed in seeds:
+            q, err = self.sim.solve_ik(pos, rot, seed, scratch=self._scratch, iters=120, rest=seed)
+            if err < best_err - 1e-4:
+                best, best_err = q, err
+            if err < 1e-3:
+                break
+        self.ik_error_m = max(self.ik_error_m, best_err)
+        return best
+
+    def move_joint(self, pos: np.ndarray, rot: np.ndarray, *, duration_s: float | None = None) -> Iterator[np.ndarray]:
+        """A free move: IK at the goal, then a minimum-jerk interpolation in joint space."""
+        q1 = self.solve(pos, rot)
+        q0 = self.q.copy()
+        if duration_s is None:
+            p0, _ = self._fk(q0)
+            duration_s = max(0.8, float(np.linalg.norm(pos - p0)) / self.cfg.speed_m_s,
+                             float(np.max(np.abs(q1 - q0))) / 1.2)
+        n = max(1, int(round(duration_s * CONTROL_HZ)))
+        for k in range(1, n + 1):
+            s = k / n
+            s = 10 * s**3 - 15 * s**4 + 6 * s**5
+            self.q = q0 + s * (q1 - q0)
+            yield self._action()
+
+    def grip(self, width: float, steps: int | None = None) -> Iterator[np.ndarray]:
+        self.width = float(np.clip(width, 0.0, MAX_WIDTH))
+        for _ in range(steps if steps is not None else self.cfg.settle_steps):
+            yield self._action()
+
+    def home(self) -> Iterator[np.ndarray]:
+        q0, q1 = self.q.copy(), np.asarray(HOME_Q, dtype=float)
+        n = max(8, int(round(float(np.max(np.abs(q1 - q0))) / 1.2 * CONTROL_HZ)))
+        for k in range(1, n + 1):
+            s = k / n
+            self.q = q0 + (10 * s**3 - 15 * s**4 + 6 * s**5) * (q1 - q0)
+            yield self._action()
+
+    def idle(self, steps: int) -> Iterator[np.ndarray]:
+        for _ in range(steps):
+            yield self._action()
+
+    def _fk(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        dd = self._scratch
+        dd.qpos[:] = self.sim.data.qpos
+        dd.qpos[self.sim._arm_q] = q
+        mujoco.mj_kinematics(self.sim.model, dd)
+        return dd.site_xpos[self.sim.tcp].copy(), dd.site_xmat[self.sim.tcp].reshape(3, 3).copy()
+
+    # ------------------------------------------------------------------ skills
+
+    def pick(self, i: int, grasp: str) -> Iterator[np.ndarray]:
+        """Open, approach, close on object ``i`` with a ``top`` or ``side`` grasp, lift."""
+        cfg, spec = self.cfg, self.sim.specs[i]
+        pos, _ = self.sim.object_pose(i)
+        phi = float(np.arctan2(pos[1], pos[0]))
+        width = 2 * spec.radius_m
+        top_z = pos[2] + spec.height_m / 2
+        yield from self.grip(min(MAX_WIDTH, width + cfg.open_margin_m), 2)
+        if grasp == "top":
+            rot = rot_top(phi)
+            grasp_p = np.array([pos[0], pos[1], top_z - min(0.02, spec.height_m * 0.3)])
+            yield from self.move_joint(grasp_p + [0, 0, cfg.approach_m], rot)
+            yield from self.move(grasp_p, rot, duration_s=0.8)
+        else:
+            rot = rot_side(phi)
+            z = float(np.clip(pos[2], 0.045, top_z - 0.025))
+            grasp_p = np.array([pos[0], pos[1], z])
+            back = -rot[:, 2] * cfg.approach_m
+            yield from self.move_joint(grasp_p + back + [0, 0, 0.08], rot)
+            yield from self.move(grasp_p + back, rot, duration_s=0.7)
+            yield from self.move(grasp_p, rot, duration_s=0.8)
+        yield from self.grip(width - cfg.squeeze_m)
+        yield from self.move(grasp_p + [0, 0, 0.06], rot, duration_s=0.6)
+        lift = np.array([grasp_p[0], grasp_p[1], max(cfg.lift_z_m, grasp_p[2] + 0.12)])
+        yield from self.move(lift, rot, duration_s=0.8)
+
+    def place(self, i: int, grasp: str, place: str) -> Iterator[np.ndarray]:
+        """Carry the held object ``i`` over ``place`` (a slot or ``recycle``), lower, release, retreat."""
+        cfg, spec = self.cfg, self.sim.specs[i]
+        region = PLACES[place]
+        cx, cy = region.center
+        phi = float(np.arctan2(cy, cx))
+        rot = rot_top(phi) if grasp == "top" else rot_side(phi)
+        tcp, _ = self._fk(self.q)
+        obj, _ = self.sim.object_pose(i)
+        hold_dz = float(tcp[2] - obj[2])  # TCP height above the object's centre while held
+        if place == "recycle":
+            bottom_z = region.wall_z + 0.03
+        else:
+            bottom_z = region.floor_z + 0.008
+        goal = np.array([cx, cy, bottom_z + spec.height_m / 2 + hold_dz])
+        high = np.array([cx, cy, max(cfg.lift_z_m, goal[2] + 0.1)])
+        yield from self.move_joint(high, rot)
+        yield from self.move(goal, rot, duration_s=1.0)
+        yield from self.grip(min(MAX_WIDTH, 2 * spec.radius_m + cfg.open_margin_m))
+        if grasp == "side":
+            yield from self.move(goal - rot[:, 2] * cfg.approach_m, rot, duration_s=0.8)
+            retreat = goal - rot[:, 2] * cfg.approach_m + [0, 0, 0.12]
+        else:
+            retreat = goal + [0, 0, 0.12]
+        yield from self.move(retreat, rot, duration_s=0.8)
+
+    def pour(self, i: int) -> Iterator[np.ndarray]:
+        """Carry the side-grasped object ``i`` over the sink, tilt until it runs dry, tilt back."""
+        cfg, spec = self.cfg, self.sim.specs[i]
+        cx, cy = SINK.center
+        phi = float(np.arctan2(cy, cx))
+        rot = rot_side(phi)
+        tilted = rot_about_z(rot, -cfg.pour_angle_rad)
+        # The spout is about half the height from the grasp along the container axis (TCP x).
+        reach = spec.height_m / 2 + spec.radius_m
+        axis_tilted = tilted[:, 0]
+        centre = np.array([cx, cy, SINK.wall_z + 0.22])
+        tcp_goal = centre - np.array([axis_tilted[0], axis_tilted[1], 0.0]) * reach
+        yield from self.move_joint(tcp_goal, rot)
+        yield from self.move_joint(tcp_goal, tilted, duration_s=1.5)
+        waited = 0
+        limit = int(cfg.pour_max_s * CONTROL_HZ)
+        while self.sim.content_left[i] > 0.01 * max(spec.content_mass_kg, 1e-9) and waited < limit:
+            waited += 1
+            yield self._action()
+        yield from self.move_joint(tcp_goal, rot, duration_s=1.2)
+
+    def open_box(self, i: int) -> Iterator[np.ndarray]:
+        """Grasp the knob of box ``i`` from the top and pull the tray out towards the robot."""
+        cfg = self.cfg
+        pos, rot_b = self.sim.object_pose(i)
+        hx, _, hz = BOX_SIZE
+        knob = pos + rot_b @ np.array([-hx - 0.022, 0.0, hz - 0.004])
+        phi = float(np.arctan2(knob[1], knob[0]))
+        rot = rot_top(phi)
+        grasp_p = knob + np.array([0.0, 0.0, 0.006])
+        yield from self.grip(0.05, 2)
+        yield from self.move_joint(grasp_p + [0, 0, cfg.approach_m], rot)
+        yield from self.move(grasp_p, rot, duration_s=0.8)
+        yield from self.grip(0.022 - cfg.squeeze_m)
+        pull = -rot_b[:, 0] * (2 * hx - 0.03)
+        yield from self.move(grasp_p + pull, rot, duration_s=2.0)
+        yield from self.grip(0.05)
+        yield from self.move(grasp_p + pull + [0, 0, 0.12], rot, duration_s=0.8)
+
+    def recycle_after_pour(self, i: int) -> Iterator[np.ndarray]:
+        yield from self.place(i, "side", "recycle")
+
+
+_ = BIN

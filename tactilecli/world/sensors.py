@@ -1,0 +1,389 @@
+"""The sensor model: wrench, velocity and fingertip audio of a held object, from any arm motion.
+
+Input is an end-effector trajectory at ``MOTION_RATE`` (1 kHz): TCP position, orientation and
+gripper width (:class:`Motion`), plus the EP events that say which span is which procedure
+(they name the surface of a tap: the ceramic for ``tap_cavity``, the table otherwise). Contacts
+are found from geometry: the object stands on the table at the first sample; a tap touches the
+lowest point its EP reaches; the object is held while the gripper width is below its diameter.
+
+Causal path (see docs/world.md): specific load in the container frame -> content dynamics
+(slosh oscillator, friction-damped grain bed, a free piece with play) -> forces on the hand
+(+ contact impacts, sliding friction) -> joint-torque estimate (low-pass, bias drift, noise) at
+100 Hz; impulses and dense excitations -> modal synthesis -> audio.
+
+Streaming: :class:`SensorModel` keeps every filter state between calls to ``step``, so a driver
+can feed it one procedure at a time; :func:`simulate_sensors` runs a whole motion at once.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.signal import bilinear, butter, lfilter, lfilter_zi
+
+from tactilecli.world import physics
+from tactilecli.world.audio import SAMPLE_RATE, AudioEngine, Excitation, to_int16
+from tactilecli.world.objects import ObjectSpec
+
+__all__ = ["MOTION_RATE", "OUT_RATE", "Motion", "SensorModel", "SensorOutput", "simulate_sensors"]
+
+MOTION_RATE = 1000
+OUT_RATE = 100
+_DEC = MOTION_RATE // OUT_RATE
+G_VEC = np.array([0.0, 0.0, -physics.G])
+HOLD_MARGIN_M = 2e-4
+REST_TOL_M = 3e-4
+
+
+@dataclass(frozen=True)
+class Motion:
+    """End-effector motion at ``MOTION_RATE`` Hz; sample i is at ``t0_ns + i * 1e6`` ns.
+
+    position: float64 [shape=(n, 3)] TCP (between the fingertips), base frame (m).
+    rotation: float64 [shape=(n, 3, 3)] base-from-tool; tool z points from the hand to the
+        object's bottom (down when the gripper points down).
+    gripper_width: float64 [shape=(n,)] (m); the object is held while it is below 2 R.
+    """
+
+    t0_ns: int
+    position: np.ndarray
+    rotation: np.ndarray
+    gripper_width: np.ndarray
+
+    @property
+    def n(self) -> int:
+        return int(self.position.shape[0])
+
+    def slice(self, i0: int, i1: int) -> Motion:
+        return Motion(self.t0_ns + i0 * 1_000_000, self.position[i0:i1], self.rotation[i0:i1],
+                      self.gripper_width[i0:i1])
+
+
+@dataclass(frozen=True)
+class SensorOutput:
+    """stamps_ns: int64 [m] at 100 Hz; wrench float64 [m, 6] (fx fy fz tx ty tz, N, N m, base frame,
+    as a joint-torque estimate gives it); velocity float64 [m, 6] (vx vy vz wx wy wz, m/s, rad/s);
+    finger_force: float64 [m] (N); audio int16 [k, n_mics], first sample at audio_t0_ns."""
+
+    stamps_ns: np.ndarray
+    wrench: np.ndarray
+    velocity: np.ndarray
+    finger_force: np.ndarray
+    audio: np.ndarray
+    audio_t0_ns: int
+
+
+def _oscillator(freq_hz: float, zeta: float) -> tuple[np.ndarray, np.ndarray]:
+    """Discrete x'' + 2 zeta w x' + w^2 x = u (bilinear, 1 kHz): x from u."""
+    w = 2 * math.pi * freq_hz
+    b, a = bilinear([1.0], [1.0, 2 * zeta * w, w * w], fs=MOTION_RATE)
+    return b, a
+
+
+class SensorModel:
+    """Streaming sensor model of one object in one trial.
+
+    Args:
+        obj: the object; n_mics: fingertip microphones; sample_rate: audio rate (Hz);
+        seed: all randomness of the trial (noise, bias, crackle thresholds, gain);
+        grasp_depth_m: fingertips below the rim (m); mic_phase_rad: fingertip angle on the wall;
+        table_xy: where the object stands (m), for the surface response.
+    """
+
+    def __init__(self, obj: ObjectSpec, *, n_mics: int = 2, sample_rate: int = SAMPLE_RATE, seed: int = 0,
+                 grasp_depth_m: float = 0.025, mic_phase_rad: float = 0.0,
+                 table_xy: tuple[float, float] = (0.5, 0.0)) -> None:
+        self.obj = obj
+        self.fs = int(sample_rate)
+        self.rng = np.random.default_rng(np.random.SeedSequence([int(seed) & 0xFFFFFFFF, 0x5E45]))
+        self.audio = AudioEngine(obj, n_mics=n_mics, sample_rate=sample_rate, seed=seed,
+                                 mic_phase_rad=mic_phase_rad, table_xy=table_xy)
+        H, gd = obj.height_m, min(grasp_depth_m, 0.5 * obj.height_m)
+        self.bottom_offset = np.array([0.0, 0.0, H - gd])
+        self.cont_com = np.array([0.0, 0.0, H / 2 - gd])
+        fill_h = obj.fill_height_m
+        self.fill_com = np.array([0.0, 0.0, H - gd - fill_h / 2])
+        m_c = obj.content_mass_kg
+        # liquid: slosh mode; granular: friction-damped bed; solid: a piece with play
+        self.slosh = None
+        self.grain = None
+        if obj.viscosity_m2_s > 0 and m_c > 0:
+            r, h = obj.inner_radius_m, fill_h
+            f = physics.slosh_frequency(r, h)
+            z = physics.slosh_damping(r, h, obj.viscosity_m2_s)
+            self.slosh = (physics.slosh_mass(m_c, r, h), f, z, *_oscillator(f, z))
+        elif obj.grain_mass_kg > 0 and m_c > 0:
+            mob, f, z = physics.granular_params(obj)
+            self.grain = (mob, f, z, *_oscillator(f, z))
+        self.piece = m_c if (m_c > 0 and obj.viscosity_m2_s == 0 and obj.grain_mass_kg == 0) else 0.0
+        self.osc_zi = np.zeros((2, 2))
+        self.prev_pos: np.ndarray | None = None  # last 2 COM/TCP samples for derivatives
+        self.prev_rot: np.ndarray | None = None
+        self.table_z: float | None = None
+        self.was_resting = True
+        self.rattle_sign = np.zeros(2)
+        bw, aw = butter(2, 25.0, fs=MOTION_RATE)
+        self.lp = (bw, aw)
+        self.lp_zi = np.zeros((6, 2))
+        self.lp_init = False
+        self.bias = self.rng.normal(0.0, [0.8, 0.8, 1.0, 0.05, 0.05, 0.05])
+        self.index = 0  # global motion sample index of the next step
+        self.audio_index = 0
+        self.t0_ns: int | None = None
+        # crackle thresholds of the wall (m of deformation): buckling starts after 2 mm of dent
+        self.crack = 2e-3 + np.cumsum(self.rng.exponential(0.5e-3, size=200))
+        self.crack_level = 0
+        self.vel_lag = np.zeros(3)
+
+    # -------------------------------------------------------------------------------------------
+    def step(self, motion: Motion, ep: str = "transit") -> SensorOutput:
+        """Simulate one span of motion belonging to one procedure (``ep``)."""
+        obj, n = self.obj, motion.n
+        dt = 1.0 / MOTION_RATE
+        if self.t0_ns is None:
+            self.t0_ns = motion.t0_ns
+        p, R = motion.position, motion.rotation
+        if self.prev_pos is None:
+            self.prev_pos = np.repeat(p[:1], 2, axis=0)
+            self.prev_rot = np.repeat(R[:1], 2, axis=0)
+        p_ext = np.concatenate([self.prev_pos, p])
+        R_ext = np.concatenate([self.prev_rot, R])  # type: ignore[list-item]
+        com = p_ext + np.einsum("nij,j->ni", R_ext, self.cont_com)
+        acc = (com[2:] - 2 * com[1:-1] + com[:-2]) / dt**2  # (n, 3)
+        vel = (p_ext[2:] - p_ext[1:-1]) / dt
+        self.prev_pos, self.prev_rot = p_ext[-2:].copy(), R_ext[-2:].copy()
+        load_b = G_VEC[None, :] - acc  # specific load on the object, base frame
+        load_c = np.einsum("nji,nj->ni", R, load_b)  # container frame
+        width = motion.gripper_width
+        held = width < 2 * obj.radius_m - HOLD_MARGIN_M
+        bottom_z = p[:, 2] + R[:, 2, 2] * self.bottom_offset[2]
+        if self.table_z is None:
+            self.table_z = float(bottom_z[0])
+        surface_z = float(bottom_z.min()) if ep in ("tap_table", "tap_cavity") else self.table_z
+        resting = (bottom_z <= surface_z + REST_TOL_M) | ~held
+
+        force_c = np.zeros((n, 3))
+        m_rigid = obj.total_mass_kg
+        lat = load_c[:, :2]
+        band_env = np.zeros(n)
+        exc_parts: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
+        if self.slosh is not None:
+            m1, f, z, b, a = self.slosh
+            w = 2 * math.pi * f
+            x = np.empty((n, 2))
+            for k in range(2):
+                x[:, k], self.osc_zi[k] = lfilter(b, a, lat[:, k], zi=self.osc_zi[k])
+            xd = np.gradient(x, dt, axis=0) if n > 1 else np.zeros_like(x)
+            force_c[:, :2] += m1 * (w * w * x + 2 * z * w * xd)
+            force_c[:, 2] += m1 * load_c[:, 2]
+            m_rigid -= m1
+            # slosh noise: the free surface breaks up above ~2 cm/s of wave velocity
+            band_env += 0.6 * math.sqrt(m1) * np.maximum(np.hypot(xd[:, 0], xd[:, 1]) - 0.02, 0.0)
+        elif self.grain is not None:
+            mob, f, z, b, a = self.grain
+            w = 2 * math.pi * f
+            mu_g = obj.internal_friction * np.abs(load_c[:, 2:3])
+            u = np.sign(lat) * np.maximum(np.abs(lat) - mu_g, 0.0)  # grains slide past friction only
+            x = np.empty((n, 2))
+            for k in range(2):
+                x[:, k], self.osc_zi[k] = lfilter(b, a, u[:, k], zi=self.osc_zi[k])
+            xd = np.gradient(x, dt, axis=0) if n > 1 else np.zeros_like(x)
+            force_c[:, :2] += mob * (w * w * x + 2 * z * w * xd)
+            force_c[:, 2] += mob * load_c[:, 2]
+            m_rigid -= mob
+            speed = np.hypot(xd[:, 0], xd[:, 1])
+            band_env += 0.5 * math.sqrt(mob) * speed
+            # grain collisions on the wall: Poisson clicks, rate grows with grain speed and count
+            n_grains = mob / obj.grain_mass_kg
+            rate = np.minimum(n_grains, 3000.0) * speed * 2.0
+            counts = self.rng.poisson(np.minimum(rate * dt, 2.0))
+            hit = np.flatnonzero(counts)
+            if hit.size:
+                j = obj.grain_mass_kg * np.maximum(speed[hit], 0.01) * 1.5 * np.sqrt(
+                    np.maximum(rate[hit] * dt, 1.0) / np.maximum(counts[hit], 1))
+                exc_parts.append((hit, j, np.full(hit.size, 1e-4), np.zeros(hit.size)))
+        if self.piece > 0 and obj.piece_play_m > 0:
+            rt = self._rattles(lat, held & ~resting)
+            if rt is not None:
+                exc_parts.append(rt)
+        force_c += m_rigid * load_c
+        force_b = np.einsum("nij,nj->ni", R, force_c)
+        force_b[resting, 2] = 0.0 * force_b[resting, 2]  # the surface carries the weight
+        force_b[~held] = 0.0
+        lever = np.einsum("nij,j->ni", R, self.cont_com)
+        torque_b = np.cross(lever, force_b)
+
+        # contacts: touch-downs of the held object
+        res_prev = np.concatenate([[self.was_resting], resting[:-1]])
+        touch = np.flatnonzero(resting & ~res_prev & held)
+        self.was_resting = bool(resting[-1])
+        vz = np.diff(bottom_z, prepend=bottom_z[0]) / dt
+        surface = "ceramic" if ep == "tap_cavity" else "table"
+        contact_f = np.zeros(n)
+        for i in touch:
+            v = float(max(-vz[max(i - 15, 0):i + 1].min(), 0.0))
+            if v < 1e-3:
+                continue
+            imp = physics.impact(obj, v, surface)
+            k = max(int(round(imp.duration_s * MOTION_RATE)), 1)
+            shape = np.sin(np.pi * (np.arange(k) + 0.5) / k)
+            shape *= imp.impulse_ns / (shape.sum() * dt)
+            end = min(i + k, n)
+            contact_f[i:end] += shape[: end - i]
+            exc_parts.append((np.array([i]), np.array([imp.impulse_ns]), np.array([imp.duration_s]),
+                              np.array([2 if surface == "ceramic" else 1])))
+            if self.piece > 0:  # the piece inside keeps moving and strikes the bottom
+                delay = min(int(obj.piece_play_m / max(v, 0.05) * MOTION_RATE) + 1, 30)
+                if i + delay < n:
+                    exc_parts.append((np.array([i + delay]), np.array([self.piece * v * 1.2]),
+                                      np.array([2e-4]), np.array([0])))
+        force_b[:, 2] += contact_f
+        torque_b += np.cross(np.einsum("nij,j->ni", R, self.bottom_offset), np.c_[np.zeros((n, 2)), contact_f])
+
+        # sliding: Coulomb friction on the table while the held object stands on it
+        slide = held & resting & (np.hypot(vel[:, 0], vel[:, 1]) > 1e-3)
+        fric_env = np.zeros(n)
+        if slide.any():
+            vh = vel[:, :2]
+            sp = np.hypot(vh[:, 0], vh[:, 1])
+            normal = obj.total_mass_kg * physics.G
+            ff = -obj.friction * normal * np.tanh(sp / 2e-3)[:, None] * vh / np.maximum(sp, 1e-9)[:, None]
+            force_b[:, :2] += ff * slide[:, None]
+            fric_env = slide * 0.25 * obj.friction * normal * np.power(sp, 0.8)
+        # squeezing: finger force and wall deformation; a thin wall buckles with clicks
+        closure = np.where(held, 2 * obj.radius_m - width, 0.0)
+        finger_f, dent = physics.squeeze(obj, closure)
+        level = np.searchsorted(self.crack, dent)
+        prev_level = np.concatenate([[self.crack_level], level[:-1]])
+        self.crack_level = int(level[-1])
+        pops = np.flatnonzero(level != prev_level)
+        if pops.size:
+            up = level[pops] > prev_level[pops]
+            j = 4e-3 * finger_f[pops] * np.where(up, 1.0, 0.35) * np.abs(level[pops] - prev_level[pops])
+            exc_parts.append((pops, j, np.full(pops.size, 3e-4), np.zeros(pops.size)))
+
+        # joint-torque wrench estimate: low-pass, 100 Hz, bias drift, noise
+        raw = np.c_[force_b, torque_b]
+        if not self.lp_init:
+            self.lp_zi = lfilter_zi(*self.lp)[None, :] * raw[0][:, None]
+            self.lp_init = True
+        est = np.empty_like(raw)
+        for c in range(6):
+            est[:, c], self.lp_zi[c] = lfilter(*self.lp, raw[:, c], zi=self.lp_zi[c])
+        gidx = self.index + np.arange(n)
+        pick = np.flatnonzero(gidx % _DEC == 0)
+        m = pick.size
+        drift = np.cumsum(self.rng.normal(0.0, [0.02, 0.02, 0.02, 0.002, 0.002, 0.002], size=(m, 6)), axis=0)
+        wrench = est[pick] + self.bias + drift
+        if m:
+            self.bias = self.bias + drift[-1]
+        wrench += self.rng.normal(0.0, [0.35, 0.35, 0.35, 0.03, 0.03, 0.03], size=(m, 6))
+        # velocity from the encoders: the measured motion lags the command a little
+        lin = np.empty((m, 3))
+        for c in range(3):
+            lin[:, c], zf = lfilter([0.1], [1.0, -0.9], vel[pick, c], zi=[0.9 * self.vel_lag[c]])
+            self.vel_lag[c] = lin[-1, c] if m else self.vel_lag[c]
+        lin += self.rng.normal(0.0, 3e-4, size=(m, 3))
+        Rk = R_ext[2:]
+        Rp = R_ext[1:-1]
+        W = np.einsum("nij,nkj->nik", Rk[pick] - Rp[pick], Rk[pick]) / dt
+        ang = np.c_[W[:, 2, 1] - W[:, 1, 2], W[:, 0, 2] - W[:, 2, 0], W[:, 1, 0] - W[:, 0, 1]] / 2
+        stamps = motion.t0_ns + pick.astype(np.int64) * 1_000_000
+
+        # audio for this span
+        a0 = self.audio_index
+        a1 = int((self.index + n) * self.fs // MOTION_RATE)
+        na = a1 - a0
+        to_audio = (np.arange(a0, a1) * MOTION_RATE // self.fs - self.index).astype(np.int64)
+        to_audio = np.clip(to_audio, 0, n - 1)
+        if exc_parts:
+            smp = np.concatenate([e[0] for e in exc_parts])
+            exc = Excitation(
+                ((self.index + smp) * self.fs // MOTION_RATE - a0 + self.rng.integers(0, self.fs // MOTION_RATE,
+                                                                                        smp.size)).astype(np.int64),
+                np.concatenate([e[1] for e in exc_parts]).astype(np.float64),
+                np.concatenate([e[2] for e in exc_parts]).astype(np.float64),
+                np.concatenate([e[3] for e in exc_parts]).astype(np.int8))
+        else:
+            exc = Excitation.empty()
+        speed_1k = np.linalg.norm(vel, axis=1)
+        ang_1k = np.sqrt(np.sum((R_ext[2:] - R_ext[1:-1]) ** 2, axis=(1, 2)) / 2.0) / dt
+        motor_1k = 0.15 + np.minimum(speed_1k / 0.1, 8.0) + 0.3 * np.minimum(ang_1k, 10.0)
+        noise_env: dict[str, np.ndarray] = {}
+        if fric_env.any():
+            noise_env["friction"] = fric_env[to_audio]
+        if band_env.any():
+            noise_env["band"] = band_env[to_audio]
+        audio = self.audio.render(na, exc, motor_env=motor_1k[to_audio], noise_env=noise_env)
+        audio_t0 = self.t0_ns + int(round(a0 * 1e9 / self.fs))
+        self.index += n
+        self.audio_index = a1
+        vel6 = np.c_[lin, ang]
+        return SensorOutput(stamps, wrench, vel6, finger_f[pick], to_int16(audio), audio_t0)
+
+    def _rattles(self, lat: np.ndarray, free: np.ndarray) -> tuple[np.ndarray, ...] | None:
+        """Wall impacts of a solid piece with play: each reversal of the lateral load throws it
+        across the gap (flight time sqrt(2 gap / a), impact speed sqrt(2 gap a))."""
+        obj = self.obj
+        gap = obj.piece_play_m
+        th = 0.8
+        idx_all, j_all = [], []
+        n = lat.shape[0]
+        for k in range(2):
+            u = lat[:, k]
+            s = np.where(u > th, 1.0, np.where(u < -th, -1.0, 0.0))
+            nz = np.flatnonzero(s)
+            if nz.size == 0:
+                continue
+            seq = s[nz]
+            prev = np.concatenate([[self.rattle_sign[k]], seq[:-1]])
+            flips = nz[(seq != prev) & (prev != 0)]
+            self.rattle_sign[k] = seq[-1]
+            flips = flips[free[flips]]
+            for i in flips:
+                a = float(np.mean(np.abs(u[i:i + 40])))
+                tf = math.sqrt(2 * gap / max(a, 1e-3))
+                hit = i + int(tf * MOTION_RATE)
+                if hit < n:
+                    v = min(math.sqrt(2 * gap * a), 1.5)
+                    idx_all.append(hit)
+                    j_all.append(self.piece * v * 1.4)
+        if not idx_all:
+            return None
+        i = np.array(idx_all)
+        return (i, np.array(j_all), np.full(i.size, 2e-4), np.zeros(i.size))
+
+
+def simulate_sensors(obj: ObjectSpec, motion: Motion, events: Sequence[object] = (), *,
+                     sample_rate: int = SAMPLE_RATE, n_mics: int = 2, seed: int = 0,
+                     grasp_depth_m: float = 0.025, mic_phase_rad: float = 0.0,
+                     table_xy: tuple[float, float] | None = None) -> SensorOutput:
+    """Wrench (100 Hz), velocity (100 Hz) and audio (int16 [n, n_mics]) of ``obj`` under ``motion``.
+
+    ``events``: EP begin/end events (objects with ``t_ns``, ``ep``, ``kind``: e.g.
+    :class:`tactilecli.recording.types.EpEvent`); spans outside them are transit. The object must
+    stand on the table at the first sample (that height is the table). Use this to add the world's
+    object to a measured motion (franky-sim reports no external wrench).
+    """
+    model = SensorModel(obj, n_mics=n_mics, sample_rate=sample_rate, seed=seed, grasp_depth_m=grasp_depth_m,
+                        mic_phase_rad=mic_phase_rad,
+                        table_xy=table_xy if table_xy is not None else (float(motion.position[0, 0]),
+                                                                        float(motion.position[0, 1])))
+    cuts: list[tuple[int, str]] = [(0, "transit")]
+    for ev in sorted(events, key=lambda e: int(getattr(e, "t_ns"))):
+        i = int(round((int(getattr(ev, "t_ns")) - motion.t0_ns) / 1e6))
+        i = min(max(i, 0), motion.n)
+        cuts.append((i, str(getattr(ev, "ep")) if getattr(ev, "kind") == "begin" else "transit"))
+    cuts.append((motion.n, "transit"))
+    outs = []
+    for (i0, ep), (i1, _) in zip(cuts[:-1], cuts[1:]):
+        if i1 > i0:
+            outs.append(model.step(motion.slice(i0, i1), ep))
+    return SensorOutput(
+        np.concatenate([o.stamps_ns for o in outs]), np.concatenate([o.wrench for o in outs]),
+        np.concatenate([o.velocity for o in outs]), np.concatenate([o.finger_force for o in outs]),
+        np.concatenate([o.audio for o in outs]), outs[0].audio_t0_ns,
+    )

@@ -1,0 +1,163 @@
+"""RecordingWriter: files decode with no plugin in rosbags' AnyReader and mcap-ros2-support."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+from rosbags.highlevel import AnyReader
+
+from tactilecli.errors import RecordingError
+from tactilecli.recording import COMPRESSIONS, RecordingWriter
+from tactilecli.recording.msgdefs import EP_EVENT_MSG
+from tests.recording.conftest import JOINTS, write_trial
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def test_ep_event_msg_file_matches_embedded_definition() -> None:
+    assert (ROOT / "schemas/tactilecli_msgs/msg/EpEvent.msg").read_text() == EP_EVENT_MSG
+
+
+@pytest.mark.parametrize("compression", COMPRESSIONS)
+def test_mcap_ros2_support_decodes_everything(tmp_path: Path, compression: str) -> None:
+    path = tmp_path / "t.mcap"
+    truth = write_trial(path, compression=compression, seconds=2.0)
+    with path.open("rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()], validate_crcs=True)
+        summary = reader.get_summary()
+        assert summary is not None and summary.statistics is not None
+        header = reader.get_header()
+        assert header.profile == "ros2"
+        audio, wrench, joints, events = [], [], [], []
+        for schema, channel, message, msg in reader.iter_decoded_messages(log_time_order=False):
+            assert schema.encoding == "ros2msg" and channel.message_encoding == "cdr"
+            if channel.topic == "/tactile/audio":
+                audio.append(np.frombuffer(bytes(msg.audio.data), dtype="<i2"))
+                stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+                assert stamp == message.log_time
+            elif channel.topic == "/franka/ee_wrench":
+                f, tq = msg.wrench.force, msg.wrench.torque
+                wrench.append([f.x, f.y, f.z, tq.x, tq.y, tq.z])
+                assert msg.header.frame_id == "base"
+            elif channel.topic == "/franka/joint_states":
+                joints.append(list(msg.position))
+                assert tuple(msg.name) == JOINTS
+            elif channel.topic == "/tactile/ep_event":
+                events.append((msg.ep, msg.kind, msg.index, json.loads(msg.params_json)))
+            elif channel.topic == "/tactile/audio_info":
+                assert (msg.channels, msg.sample_rate, msg.sample_format) == (2, 44100, "S16LE")
+        meta = {m.name: m.metadata for m in reader.iter_metadata()}
+    assert summary.statistics.message_count == len(audio) + 3 * len(wrench) + len(events) + 1
+    np.testing.assert_array_equal(np.concatenate(audio).reshape(-1, 2), truth["audio"])
+    np.testing.assert_array_equal(np.array(wrench), truth["wrench"])
+    np.testing.assert_array_equal(np.array(joints), truth["q"])
+    assert events == [("swing", "begin", 0, {"amplitude_deg": 24.1}), ("swing", "end", 0, {})]
+    assert meta["tactilecli.object"]["object_id"] == "jar-03"
+
+
+def test_rosbags_anyreader_decodes_with_definitions_from_the_file(tmp_path: Path) -> None:
+    path = tmp_path / "t.mcap"
+    truth = write_trial(path, seconds=2.0, channels=1)
+    with AnyReader([path]) as reader:
+        topics = {c.topic: c.msgtype for c in reader.connections}
+        assert topics["/tactile/ep_event"] == "tactilecli_msgs/msg/EpEvent"
+        twist, audio = [], []
+        for conn, _t, raw in reader.messages():
+            msg = reader.deserialize(raw, conn.msgtype)
+            if conn.topic == "/franka/ee_velocity":
+                twist.append([msg.twist.linear.x, msg.twist.linear.y, msg.twist.linear.z,
+                              msg.twist.angular.x, msg.twist.angular.y, msg.twist.angular.z])
+            elif conn.topic == "/tactile/audio":
+                audio.append(msg.audio.data.view("<i2"))
+    np.testing.assert_array_equal(np.array(twist), truth["twist"])
+    np.testing.assert_array_equal(np.concatenate(audio)[:, None], truth["audio"])
+
+
+def test_output_is_deterministic(tmp_path: Path) -> None:
+    write_trial(tmp_path / "a.mcap", seconds=1.5, seed=3)
+    write_trial(tmp_path / "b.mcap", seconds=1.5, seed=3)
+    assert (tmp_path / "a.mcap").read_bytes() == (tmp_path / "b.mcap").read_bytes()
+
+
+def test_series_methods_write_the_same_bytes_as_per_message_calls(tmp_path: Path) -> None:
+    rng = np.random.default_rng(1)
+    t = np.arange(250, dtype=np.int64) * 10_000_000
+    f, tq = rng.standard_normal((250, 3)), rng.standard_normal((250, 3))
+    audio = (rng.standard_normal((5000, 2)) * 100).astype(np.int16)
+    with RecordingWriter(tmp_path / "a.mcap") as w:
+        w.write_wrench_series(t, f, tq)
+        w.write_twist_series(t, tq, f)
+        w.write_audio_stream(0, audio, 44100)
+    with RecordingWriter(tmp_path / "b.mcap") as w:
+        for i in range(250):
+            w.write_wrench(int(t[i]), f[i], tq[i])
+        for i in range(250):
+            w.write_twist(int(t[i]), tq[i], f[i])
+        for k in range(5):
+            w.write_audio((k * 1024 * 1_000_000_000 + 22050) // 44100, audio[k * 1024 : (k + 1) * 1024])
+    assert (tmp_path / "a.mcap").read_bytes() == (tmp_path / "b.mcap").read_bytes()
+
+
+def test_generic_messages_and_images(tmp_path: Path) -> None:
+    path = tmp_path / "g.mcap"
+    with RecordingWriter(path, compression="lz4") as w:
+        w.write_message("/goal", "geometry_msgs/msg/PointStamped", 5_000, {"point": {"x": 1.5, "y": -2.0}})
+        w.write_image("/camera/ext/image/compressed", 6_000, b"\xff\xd8fakejpeg\xff\xd9", frame_id="ext_camera")
+        w.write_message(
+            "/custom", "my_msgs/msg/Thing", 7_000, {"value": 3, "names": ["a", "b"]},
+            msgdef="int32 value\nstring[] names\n",
+        )
+    with path.open("rb") as f:
+        out = {c.topic: m for _s, c, _m, m in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages()}
+    assert out["/goal"].point.x == 1.5 and out["/goal"].header.stamp.nanosec == 5_000
+    assert bytes(out["/camera/ext/image/compressed"].data) == b"\xff\xd8fakejpeg\xff\xd9"
+    assert out["/custom"].value == 3 and list(out["/custom"].names) == ["a", "b"]
+
+
+def test_exit_on_exception_still_finalises(tmp_path: Path) -> None:
+    path = tmp_path / "x.mcap"
+    with pytest.raises(KeyboardInterrupt), RecordingWriter(path) as w:
+        w.write_wrench(0, (1, 2, 3), (4, 5, 6))
+        raise KeyboardInterrupt
+    with path.open("rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None and summary.statistics.message_count == 1
+
+
+@pytest.mark.parametrize(
+    ("call", "match"),
+    [
+        (lambda w: w.write_audio(0, np.zeros((4, 2), dtype=np.float32)), "dtype float32: expected int16"),
+        (lambda w: w.write_wrench(-1, (0, 0, 0), (0, 0, 0)), "timestamp -1 ns"),
+        (lambda w: w.write_wrench(0, (0, 0), (0, 0, 0)), "expected two 3-vectors"),
+        (lambda w: w.write_joint_state(0, ["a", "b"], [1.0]), "position has 1 values, expected 2"),
+        (lambda w: w.write_ep_event(0, "swing", "middle", 0), "kind 'middle'"),
+        (lambda w: w.write_ep_event(0, "swing", "begin", 0, {"x": float("nan")}), "JSON-serialisable"),
+        (lambda w: w.add_metadata("tactilecli.object", {"seed": 3}), "key 'seed': expected str -> str"),
+        (lambda w: w.write_message("/x", "nope_msgs/msg/X", 0, {}), "unknown; pass msgdef="),
+        (lambda w: w.write_message("/x", "geometry_msgs/msg/Point", 0, {"w": 1.0}), "w: not a field"),
+        (lambda w: w.write_audio_info(sample_rate=0, channels=1), "sample_rate 0"),
+        (lambda w: (w.write_wrench(0, (0, 0, 0), (0, 0, 0)), w.write_message("/franka/ee_wrench", "geometry_msgs/msg/Point", 0, {})), "already has type"),
+    ],
+)
+def test_bad_calls_raise_recording_error(tmp_path: Path, call, match: str) -> None:  # noqa: ANN001
+    with RecordingWriter(tmp_path / "e.mcap") as w, pytest.raises(RecordingError, match=match):
+        call(w)
+
+
+def test_bad_options(tmp_path: Path) -> None:
+    with pytest.raises(RecordingError, match="compression 'gzip'"):
+        RecordingWriter(tmp_path / "a.mcap", compression="gzip")
+    with pytest.raises(RecordingError, match="chunk_seconds 0"):
+        RecordingWriter(tmp_path / "a.mcap", chunk_seconds=0)
+    with pytest.raises(RecordingError, match="cannot create recording"):
+        RecordingWriter(tmp_path / "missing" / "a.mcap")
+    w = RecordingWriter(tmp_path / "a.mcap")
+    w.close()
+    with pytest.raises(RecordingError, match="already closed"):
+        w.write_wrench(0, (0, 0, 0), (0, 0, 0))

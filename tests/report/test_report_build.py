@@ -1,0 +1,148 @@
+"""build_report and `tactilecli report` on hand-written inputs in the documented shapes."""
+
+from __future__ import annotations
+
+import base64
+import csv
+import io
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+from typer.testing import CliRunner
+
+from tactilecli.cli.main import app
+from tactilecli.labels import AXES
+from tactilecli.report import build_report, build_report_detailed
+from tactilecli.report.paper_numbers import PAPER_LABEL
+from tactilecli.report.tables import fmt_mean_std
+
+from ._inputs_factory import write_experiment, write_run
+
+runner = CliRunner()
+
+
+@pytest.fixture(scope="module")
+def inputs(tmp_path_factory: pytest.TempPathFactory) -> list[Path]:
+    root = tmp_path_factory.mktemp("inputs")
+    runs = [write_run(root / "ours" / f"seed{s}", seed=s, rollouts=(s == 0)) for s in range(3)]
+    ce = write_run(root / "ce", seed=11, base=0.75, decode=False)
+    exp = write_experiment(root / "exp", suite="selection", variants=("mean_all", "attention", "ours"), seeds=(0, 1, 2))
+    return [*runs, ce, exp]
+
+
+@pytest.fixture(scope="module")
+def html_report(inputs: list[Path], tmp_path_factory: pytest.TempPathFactory):  # type: ignore[no-untyped-def]
+    return build_report_detailed(inputs, tmp_path_factory.mktemp("rep") / "report")
+
+
+def _csv(path: Path) -> list[dict[str, str]]:
+    return list(csv.DictReader(io.StringIO(path.read_text())))
+
+
+def test_page_is_self_contained_and_every_image_is_a_png(html_report) -> None:  # type: ignore[no-untyped-def]
+    text = html_report.index.read_text()
+    assert "<script" not in text.lower()
+    assert not re.search(r"""(src|href)=["']?(https?:)?//""", text), "the page must not reach the network"
+    srcs = re.findall(r'<img src="([^"]+)"', text)
+    assert len(srcs) == len(html_report.figures) >= 8
+    for src in srcs:
+        assert src.startswith("data:image/png;base64,")
+        img = Image.open(io.BytesIO(base64.b64decode(src.split(",", 1)[1])))
+        img.load()
+        assert img.size[0] > 100 and img.size[1] > 100
+        assert np.asarray(img.convert("L")).std() > 5, "a figure is blank"
+    for p in html_report.figures:
+        assert p.is_file() and p.parent.name == "figures"
+
+
+def test_sections_present_and_missing_ones_listed(html_report) -> None:  # type: ignore[no-untyped-def]
+    assert html_report.sections == ["accuracy", "confusion", "vocab", "stream", "policy", "training", "paper"]
+    assert set(html_report.omitted) == {"Embedding space", "Token selection"}
+    text = html_report.index.read_text()
+    assert "Not in this report" in text and "RUN/embed/&lt;split&gt;.parquet" in text
+    summary = json.loads((html_report.index.parent / "report.json").read_text())
+    assert summary["kind"] == "report" and summary["sections"] == html_report.sections
+    assert all((html_report.index.parent / f).is_file() for f in summary["figures"] + summary["tables"])
+
+
+def test_runs_table_pools_seeds_with_sample_std(inputs: list[Path], html_report) -> None:  # type: ignore[no-untyped-def]
+    rows = _csv(html_report.index.parent / "tables" / "runs-accuracy.csv")
+    docs = [json.loads((r / "eval" / "seen.json").read_text()) for r in inputs[:3]]
+    ours_s = next(r for r in rows if r["Method (split)"] == "ours (S)")
+    for axis, col in zip(AXES, ("Content", "Fill Level", "Material", "Rigidity"), strict=True):
+        vals = [d["accuracy"][axis] for d in docs]
+        assert ours_s[col] == fmt_mean_std(float(np.mean(vals)), float(np.std(vals, ddof=1)))
+    assert ours_s["source"] == "ours"
+    # a single run has no std; the paper's rows are labelled and never mixed with ours
+    ce_s = next(r for r in rows if r["Method (split)"] == "ce (S)")
+    assert "±" not in ce_s["Content"]
+    paper = [r for r in rows if r["source"] == PAPER_LABEL]
+    assert any(r["Method (split)"].startswith("CE baseline (S)") and r["Avg."] == "0.92 ± 0.02" for r in paper)
+    assert all(PAPER_LABEL in r["Method (split)"] for r in paper)
+
+
+def test_experiment_table_in_paper_layout(inputs: list[Path], html_report) -> None:  # type: ignore[no-untyped-def]
+    md = (html_report.index.parent / "tables" / "experiment-selection.md").read_text()
+    assert "| Method (split) | Content | Fill Level | Material | Rigidity | Avg. |" in md
+    exp = json.loads((inputs[-1] / "experiment.json").read_text())
+    v = exp["variants"][0]["summary"]["unseen"]
+    assert f"| {exp['variants'][0]['label']} (U) | {fmt_mean_std(v['content']['mean'], v['content']['std'])} |" in md
+    # the paper's matching rows follow ours, in italics
+    assert "*Mean pooling over all EPs (U), paper (real robot)*" in md
+    assert "*Attention over all EPs (S), paper (real robot)*" in md
+
+
+def test_policy_table_layout_and_paper_rows(html_report) -> None:  # type: ignore[no-untyped-def]
+    md = (html_report.index.parent / "tables" / "policy-rearrange.md").read_text()
+    lines = md.splitlines()
+    assert lines[2] == "| Method | Strategy count | Strategy rate | Overall count | Overall rate |"
+    assert "| **Seen objects** |" in md and "| **Unseen objects** |" in md
+    assert md.index("Seen objects") < md.index("Unseen objects")
+    assert "| none context (ours) | 22/54 | 0.41 | 17/54 | 0.31 |" in md
+    assert "| *Text context, vision + tactile, paper (real robot)* | *50/54* | *0.93* | *36/54* | *0.67* |" in md
+
+
+def test_stream_and_vocab_tables(inputs: list[Path], html_report) -> None:  # type: ignore[no-untyped-def]
+    rows = _csv(html_report.index.parent / "tables" / "stream.csv")
+    first = next(r for r in rows if r["Variant (split)"] == "ours (seen)")
+    vals = [json.loads((r / "stream" / "seen.json").read_text())["points"][0]["accuracy"]["mean"] for r in inputs[:3]]
+    assert first["accuracy (mean ± std)"] == fmt_mean_std(float(np.mean(vals)), float(np.std(vals, ddof=1)))
+    vocab = _csv(html_report.index.parent / "tables" / "vocab.csv")
+    names = [r["Run / vocabulary"] for r in vocab]
+    assert names[:3] == ["ours / training (from RUN/eval)", "ours / paraphrases", "ours / strict"]
+    assert vocab[1][f"Unseen, {PAPER_LABEL}"] == "0.81"
+
+
+def test_markdown_format_links_existing_figures(inputs: list[Path], tmp_path: Path) -> None:
+    index = build_report(inputs, tmp_path / "md", fmt="md")
+    assert index.name == "index.md"
+    text = index.read_text()
+    links = re.findall(r"!\[[^\]]*\]\((figures/[^)]+)\)", text)
+    assert links and all((index.parent / link).is_file() for link in links)
+    assert "| Method (split) | Content |" in text and not (index.parent / "index.html").exists()
+
+
+def test_missing_inputs_omit_sections_and_rebuild_removes_stale_files(tmp_path: Path) -> None:
+    run = write_run(tmp_path / "only-eval", stream=False, decode=False, metrics=False)
+    out = tmp_path / "rep"
+    (out / "figures").mkdir(parents=True)
+    (out / "figures" / "stale.png").write_bytes(b"old")
+    (out / "notes.txt").write_text("mine")
+    result = build_report_detailed([run], out)
+    assert result.sections == ["accuracy", "confusion", "paper"]
+    assert {"Open-vocabulary decoding", "Accuracy vs exploration time", "Policy results", "Training"} <= set(result.omitted)
+    assert not (out / "figures" / "stale.png").exists()
+    assert (out / "notes.txt").read_text() == "mine", "only the report's own files are replaced"
+
+
+def test_cli_json_and_human_output(inputs: list[Path], tmp_path: Path) -> None:
+    result = runner.invoke(app, ["report", str(inputs[0]), "--out", str(tmp_path / "r"), "--json"])
+    assert result.exit_code == 0, result.output
+    doc = json.loads(result.stdout)
+    assert doc["format"] == "html" and Path(doc["index"]).is_file() and "accuracy" in doc["sections"]
+    result = runner.invoke(app, ["report", str(inputs[0]), "--out", str(tmp_path / "r2"), "--format", "md"])
+    assert result.exit_code == 0 and "report:" in result.output and "index.md" in result.output
