@@ -43,7 +43,7 @@ def report(
     for title, why in result.omitted.items():
         console.print(f"[yellow]omitted[/] {title}: {why}")
     console.print(f"{len(result.figures)} figures, {len(result.tables)} table files")
-    console.print(f"report: [bold]{result.index}[/]")
+    console.print(f"report: [bold]{result.index}[/]", soft_wrap=True)
 
 
 @contextmanager
@@ -86,7 +86,7 @@ def demo(
     console.print("split   " + " ".join(f"{c:>9}" for c in cols))
     for split, acc in result.accuracy.items():
         console.print(f"{split:<7} " + " ".join(f"{acc[c]:>9.3f}" if c in acc else f"{'-':>9}" for c in cols))
-    console.print(f"total {result.total_s / 60:.1f} min; report: [bold]{result.report}[/]")
+    console.print(f"total {result.total_s / 60:.1f} min; report: [bold]{result.report}[/]", soft_wrap=True)
 
 
 def register(app: typer.Typer, groups: dict[str, typer.Typer]) -> None:

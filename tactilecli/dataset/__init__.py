@@ -14,7 +14,7 @@ __all__ = ["Dataset", "ingest", "open_dataset", "read_manifest", "write_store"]
 
 def __getattr__(name: str) -> Any:
     if name == "ingest":
-        from tactilecli.dataset.ingest import ingest
+        from tactilecli.dataset.build import ingest
 
         return ingest
     raise AttributeError(f"module 'tactilecli.dataset' has no attribute {name!r}")

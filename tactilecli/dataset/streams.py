@@ -7,7 +7,8 @@ ended. Chunks are sorted by stamp (out-of-order chunks are counted), then laid e
 - a chunk whose stamp is within ``jitter`` of the expected start continues the stream (stamp
   jitter is absorbed, never accumulated: the expected start is the previous chunk's end);
 - a chunk that starts later than that leaves a **gap**: zeros, marked invalid, so any window
-  covering it is masked (``valid`` false), never silently stitched;
+  covering it is masked (``valid`` false), never silently stitched; a gap within ``jitter`` of a
+  whole number of chunks (dropped messages) is snapped to it;
 - a chunk that starts earlier (it overlaps what is already laid) is dropped: a **duplicate** when
   its stamp equals an earlier chunk's, an **overlap** otherwise;
 - a stamp earlier than the latest seen by more than ``reorder_s`` is a clock that jumped
@@ -148,7 +149,11 @@ def stitch_audio(
         if -tol <= dev <= tol:
             start = end
         elif dev > tol:
-            start = pk
+            # Chunks are lost whole: a gap within jitter of a whole number of chunks is snapped to
+            # it, so the stream keeps its phase; anything else is placed at its stamp.
+            m = round(dev / med) if med > 0 else 0
+            start = end + int(m * med) if m >= 1 and abs(dev - m * med) <= tol and ln == med else pk
+            dev = start - end
             report.gaps += 1
             gap_total += dev
             gap_starts.append((t0 - origin_ns) / _NS + end / sr)
@@ -230,8 +235,12 @@ def check_vector(
     topic: str,
     origin_ns: int = 0,
     reorder_s: float = 0.1,
+    max_gap_s: float = 0.05,
 ) -> VectorStream:
-    """Validate a wrench/velocity stream: finite values, no backward clock jumps; sort and dedupe."""
+    """Validate a wrench/velocity stream: finite values, no backward clock jumps; sort and dedupe.
+
+    Spacings over ``max_gap_s`` are counted as gaps (windows covering them are masked later).
+    """
     stamps = np.asarray(series.stamps_ns, dtype=np.int64)
     values = np.asarray(series.values, dtype=np.float64)
     report = StreamReport(n_messages=int(stamps.shape[0]))
@@ -260,4 +269,9 @@ def check_vector(
         keep = np.ones(stamps.shape[0], dtype=bool)
         keep[dup] = False
         stamps, values = stamps[keep], values[keep]
+    spacing = np.diff(stamps)
+    big = np.flatnonzero(spacing > max_gap_s * _NS)
+    report.gaps = int(big.size)
+    report.gap_s = float(spacing[big].sum() / _NS) if big.size else 0.0
+    report.gap_starts_s = [(int(stamps[i]) - origin_ns) / _NS for i in big[:20].tolist()]
     return VectorStream(stamps_ns=stamps, values=values, columns=tuple(series.columns), report=report)

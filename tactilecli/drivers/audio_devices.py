@@ -212,10 +212,10 @@ class SoundDeviceMicrophone:
     def facts(self) -> Mapping[str, str]:
         d = self._device
         return {
-            "mic_driver": "sounddevice",
-            "mic_device": "" if d is None else f"{d.index} {d.name} ({d.hostapi})",
-            "mic_channels": str(self.channels),
-            "mic_sample_rate": str(self.sample_rate),
+            "driver": "sounddevice",
+            "device": "" if d is None else f"{d.index} {d.name} ({d.hostapi})",
+            "channels": str(self.channels),
+            "sample_rate": str(self.sample_rate),
             "clock_offset_ns": str(self._offset_ns + self._stream_to_host_ns),
             "clock_mapping": "robot_ns = portaudio_adc_time_ns + clock_offset_ns (first block), then sample counting",
             "clock_drift_ppm": f"{self.drift_ppm():.1f}",
@@ -297,10 +297,10 @@ class WavMicrophone:
 
     def facts(self) -> Mapping[str, str]:
         return {
-            "mic_driver": "wav",
-            "mic_device": str(self.path),
-            "mic_channels": str(self.channels),
-            "mic_sample_rate": str(self.sample_rate),
+            "driver": "wav",
+            "device": str(self.path),
+            "channels": str(self.channels),
+            "sample_rate": str(self.sample_rate),
             "clock_offset_ns": "0",
             "clock_mapping": "file sample k at robot clock start + k / sample_rate",
         }

@@ -254,7 +254,7 @@ def train_policy(
             save_checkpoint(out, model, optim, epoch=epoch, metrics=history)
         dist.barrier()
     doc = {"kind": "train-policy", "context": cfg.context.value, "preset": cfg.preset, "seed": cfg.seed,
-           "n_parameters": sum(p.numel() for p in model.parameters()),
+           "n_parameters": sum(p.numel() for p in model.parameters()), "world_size": dist.world,
            "n_train_steps": len(train_s), "n_val_steps": len(val_s), "epochs": history}
     if dist.main:
         write_json_atomic(out / "metrics.json", doc)

@@ -1,5 +1,6 @@
 """tactilecli.recording: the toolkit's recording format, its writer and readers of user logs."""
 
+from tactilecli.recording.inspect import inspect_recording
 from tactilecli.recording.reader import read_recording
 from tactilecli.recording.topicmap import BUILTIN_MAPS, StreamSource, TopicMap, load_topic_map
 from tactilecli.recording.types import AudioChunks, EpEvent, JointSeries, Recording, TimeSeries
@@ -17,6 +18,7 @@ __all__ = [
     "StreamSource",
     "TimeSeries",
     "TopicMap",
+    "inspect_recording",
     "load_topic_map",
     "read_recording",
 ]

@@ -45,6 +45,8 @@ def _rows(buf: np.ndarray, offs: np.ndarray, start: int, length: int) -> np.ndar
         raise CorruptRecordingError(f"message record runs past its chunk ({length} bytes at +{start})")
     if not offs.shape[0]:
         return np.zeros((0, length), dtype=np.uint8)
+    if length >= 512:  # long rows: one memcpy per row beats numpy's strided gather
+        return np.concatenate([buf[o : o + length] for o in (offs + start).tolist()]).reshape(-1, length)
     win = np.lib.stride_tricks.as_strided(buf[start:], shape=(n, length), strides=(1, 1), writeable=False)
     return win[offs]
 
@@ -59,21 +61,41 @@ def log_times(msgs: Messages) -> np.ndarray:
     return np.concatenate(out).astype(np.int64) if out else np.zeros(0, dtype=np.int64)
 
 
-def _gather_fixed(msgs: Messages) -> np.ndarray | None:
-    """All records as one uint8 [shape=(n, record_length)] array, or None if lengths differ."""
-    rows = []
-    length = -1
-    for buf, offs in msgs.parts:
-        lens = _lens(buf, offs)
-        if lens.shape[0] == 0:
-            continue
-        if (lens != lens[0]).any() or (length >= 0 and lens[0] != length):
+class _Gather:
+    """Field-level gathers over all records of one channel (no full-record copies)."""
+
+    def __init__(self, msgs: Messages) -> None:
+        self.parts = msgs.parts
+        self.n = msgs.count
+
+    def col(self, start: int, length: int) -> np.ndarray:
+        """uint8 [shape=(n, length)]: bytes ``start .. start+length`` of every record."""
+        out = [_rows(buf, offs, start, length) for buf, offs in self.parts]
+        if not out:
+            return np.zeros((0, length), dtype=np.uint8)
+        return np.concatenate(out) if len(out) > 1 else out[0]
+
+    def fixed(self) -> tuple[int, int, np.ndarray] | None:
+        """(record length, header frame_id length, header bytes (n, 16) at the payload) if every
+        record has the same length, CDR_LE encapsulation and the same frame_id length; else None."""
+        if self.n == 0:
             return None
-        length = int(lens[0])
-        rows.append(_rows(buf, offs, 0, 9 + length))
-    if not rows:
-        return np.zeros((0, _P), dtype=np.uint8)
-    return np.concatenate(rows) if len(rows) > 1 else rows[0]
+        lens = self.col(1, 8).view("<u8").reshape(-1)
+        if (lens != lens[0]).any() or int(lens[0]) < 22 + 16:
+            return None
+        head = self.col(_P, 16)
+        if (head[:, 0] != 0).any() or (head[:, 1] != 1).any():
+            return None
+        strlen = _u32(head, 12)
+        if (strlen != strlen[0]).any():
+            return None
+        return int(lens[0]) + 9, int(strlen[0]), head
+
+
+def _head_stamps(head: np.ndarray) -> np.ndarray:
+    """int64 ns from header bytes (n, 16) taken at the payload start."""
+    sec = np.ascontiguousarray(head[:, 4:8]).view("<i4").reshape(-1).astype(np.int64)
+    return sec * _NS + _u32(head, 8).astype(np.int64)
 
 
 def iter_payloads(msgs: Messages) -> Iterator[tuple[int, memoryview]]:
@@ -90,43 +112,20 @@ def _u32(rows: np.ndarray, at: int) -> np.ndarray:
     return np.ascontiguousarray(rows[:, at : at + 4]).view("<u4").reshape(-1)
 
 
-def _stamps(rows: np.ndarray) -> np.ndarray:
-    """Header stamps of rows whose payload starts with std_msgs/Header (int64 ns)."""
-    sec = np.ascontiguousarray(rows[:, _P + 4 : _P + 8]).view("<i4").reshape(-1).astype(np.int64)
-    nsec = _u32(rows, _P + 8).astype(np.int64)
-    return sec * _NS + nsec
-
-
-def _fast_ok(rows: np.ndarray | None) -> bool:
-    # CDR_LE or PL_CDR_LE encapsulation with a header string length that is the same for all rows.
-    if rows is None or rows.shape[0] == 0 or rows.shape[1] < _P + 16:
-        return False
-    if (rows[:, _P + 1] != 1).any() or (rows[:, _P] != 0).any():
-        return False
-    return bool((_u32(rows, _P + 12) == _u32(rows[:1], _P + 12)[0]).all())
-
-
-def _after_header(rows: np.ndarray) -> int:
-    """Body offset (relative to the CDR body, i.e. payload + 4) just after the header."""
-    strlen = int(_u32(rows[:1], _P + 12)[0])
-    return 12 + strlen
-
-
 def _align(pos: int, n: int) -> int:
     return pos + (-pos) % n
 
 
 def decode_vector6(cid: int, generic: GenericDecoder, fields: tuple[str, tuple[str, str]]) -> tuple[np.ndarray, np.ndarray]:
     """WrenchStamped / TwistStamped -> (stamps int64 [n], values float64 [shape=(n, 6)])."""
-    msgs = generic.by_channel[cid]
-    rows = _gather_fixed(msgs)
-    if _fast_ok(rows):
-        assert rows is not None
-        at = _align(_after_header(rows), 8)
-        start = _P + 4 + at
-        if rows.shape[1] == start + 48:
-            vals = np.ascontiguousarray(rows[:, start : start + 48]).view("<f8").reshape(-1, 6).astype(np.float64)
-            return _stamps(rows), vals
+    g = _Gather(generic.by_channel[cid])
+    fixed = g.fixed()
+    if fixed is not None:
+        rec_len, strlen, head = fixed
+        start = _P + 4 + _align(12 + strlen, 8)
+        if rec_len == start + 48:
+            vals = g.col(start, 48).view("<f8").reshape(-1, 6).astype(np.float64)
+            return _head_stamps(head), vals
     stamps, vals = [], []
     for t, msg in generic.messages(cid):
         outer = getattr(msg, fields[0])
@@ -169,7 +168,7 @@ def decode_audio(cid: int, generic: GenericDecoder) -> tuple[np.ndarray, list[An
             dlen = _u32(heads, len_at).astype(np.int64)
             if ((len_at + 4 + dlen) > rec_len + 9).any():
                 raise CorruptRecordingError("audio message: data length runs past its record")
-            stamps_l.append(_stamps(heads))
+            stamps_l.append(_head_stamps(heads[:, _P : _P + 16]))
             if dlen.shape[0] and (dlen == dlen[0]).all():
                 datas.append(_rows(buf, offs, len_at + 4, int(dlen[0])))  # (n, L) in one gather
             else:
@@ -200,6 +199,8 @@ def join_pieces(pieces: list[Any]) -> np.ndarray:
     """All audio bytes, concatenated, as uint8 [n_bytes]."""
     if not pieces:
         return np.zeros(0, dtype=np.uint8)
+    if len(pieces) == 1 and isinstance(pieces[0], np.ndarray):
+        return pieces[0].reshape(-1)
     flat = [p.reshape(-1) if isinstance(p, np.ndarray) else np.frombuffer(p, dtype=np.uint8) for p in pieces]
     return np.concatenate(flat)
 
@@ -214,12 +215,11 @@ def decode_joint_state(
     cid: int, generic: GenericDecoder
 ) -> tuple[np.ndarray, tuple[str, ...], np.ndarray, np.ndarray, np.ndarray]:
     """JointState -> (stamps [n], names, position, velocity, effort float64 [shape=(n, n_joints)])."""
-    msgs = generic.by_channel[cid]
-    rows = _gather_fixed(msgs)
-    if _fast_ok(rows):
-        assert rows is not None
+    g = _Gather(generic.by_channel[cid])
+    fixed = g.fixed()
+    if fixed is not None:
         try:
-            return _joint_fast(rows)
+            return _joint_fast(g, *fixed)
         except _Layout:
             pass
     stamps, names, cols = [], None, ([], [], [])
@@ -242,10 +242,14 @@ class _Layout(Exception):
     pass
 
 
-def _joint_fast(rows: np.ndarray) -> tuple[np.ndarray, tuple[str, ...], np.ndarray, np.ndarray, np.ndarray]:
+def _joint_fast(
+    g: _Gather, rec_len: int, strlen: int, head: np.ndarray
+) -> tuple[np.ndarray, tuple[str, ...], np.ndarray, np.ndarray, np.ndarray]:
     body0 = _P + 4
-    row = rows[0]
-    pos = _align(_after_header(rows), 4)
+    row = _rows(g.parts[0][0], g.parts[0][1][:1], 0, rec_len)[0]  # the first record, whole
+    pos = _align(12 + strlen, 4)
+    if body0 + pos + 4 > rec_len:
+        raise _Layout
     count = int(row[body0 + pos : body0 + pos + 4].view("<u4")[0])
     if count > 10_000:
         raise _Layout
@@ -253,38 +257,38 @@ def _joint_fast(rows: np.ndarray) -> tuple[np.ndarray, tuple[str, ...], np.ndarr
     names = []
     for _ in range(count):
         pos = _align(pos, 4)
-        if body0 + pos + 4 > row.shape[0]:
+        if body0 + pos + 4 > rec_len:
             raise _Layout
         name, nxt = _cdr_string(row, body0 + pos)
         names.append(name)
         pos = nxt - body0
     names_end = body0 + pos
-    if not (rows[:, _P + 12 : names_end] == row[_P + 12 : names_end]).all():
-        raise _Layout  # names differ between messages: take the generic path
+    if names_end > rec_len:
+        raise _Layout
+    region = g.col(_P + 16, names_end - _P - 16)
+    if not (region == row[_P + 16 : names_end]).all():
+        raise _Layout  # frame ids or names differ between messages: take the generic path
     arrays = []
     for _ in range(3):
         pos = _align(pos, 4)
-        if body0 + pos + 4 > row.shape[0]:
+        if body0 + pos + 4 > rec_len:
             raise _Layout
-        n = int(_u32(rows[:1], body0 + pos)[0])
-        if (_u32(rows, body0 + pos) != n).any():
+        n = int(row[body0 + pos : body0 + pos + 4].view("<u4")[0])
+        if (_u32(g.col(body0 + pos, 4), 0) != n).any():
             raise _Layout
         pos += 4
         if n:
             pos = _align(pos, 8)
             a = body0 + pos
-            if a + 8 * n > row.shape[0]:
+            if a + 8 * n > rec_len or n != count:
                 raise _Layout
-            arrays.append(np.ascontiguousarray(rows[:, a : a + 8 * n]).view("<f8").reshape(-1, n).astype(np.float64))
+            arrays.append(g.col(a, 8 * n).view("<f8").reshape(-1, n).astype(np.float64))
             pos += 8 * n
         else:
-            arrays.append(np.full((rows.shape[0], count), np.nan))
-    if body0 + pos != rows.shape[1]:
+            arrays.append(np.full((g.n, count), np.nan))
+    if body0 + pos != rec_len:
         raise _Layout
-    for a in arrays:
-        if a.shape[1] != count:
-            raise _Layout
-    return _stamps(rows), tuple(names), arrays[0], arrays[1], arrays[2]
+    return _head_stamps(head), tuple(names), arrays[0], arrays[1], arrays[2]
 
 
 class GenericDecoder:

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from tactilecli.errors import RecordingError
+from tactilecli.errors import RecordingError, TopicMapError
 from tactilecli.recording.topicmap import StreamSource
 from tactilecli.recording.types import EpEvent
 
@@ -27,7 +27,7 @@ def _get(obj: Any, path: str, topic: str) -> Any:
     for part in path.split("."):
         if not hasattr(obj, part):
             fields = [f for f in getattr(obj, "__dataclass_fields__", {}) if f != "__msgtype__"]
-            raise RecordingError(
+            raise TopicMapError(
                 f"topic {topic}: message has no field {part!r} (path {path!r}; fields there: {', '.join(fields)})"
             )
         obj = getattr(obj, part)
@@ -42,6 +42,15 @@ def _stamp(*objs: Any, fallback: int) -> int:
             if t != 0:
                 return t
     return fallback
+
+
+def _floats(obj: Any, src: StreamSource, what: str) -> np.ndarray:
+    try:
+        return np.asarray(obj, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        raise TopicMapError(
+            f"topic {src.topic} field {src.field or '<message>'}: expected {what}, got {type(obj).__name__}"
+        ) from None
 
 
 def _vec(v: Any) -> tuple[float, float, float]:
@@ -63,9 +72,9 @@ def vector(
         if hasattr(obj, a) and hasattr(obj, b):
             rows.append(_vec(getattr(obj, a)) + _vec(getattr(obj, b)))
         else:
-            arr = np.asarray(obj, dtype=np.float64).reshape(-1)
+            arr = _floats(obj, src, f"a {kind} ({a}/{b}) or 6 floats")
             if arr.shape[0] != 6:
-                raise RecordingError(
+                raise TopicMapError(
                     f"topic {src.topic} field {src.field or '<message>'}: expected a {kind} "
                     f"({a}/{b}) or 6 floats, got {type(obj).__name__} of {arr.shape[0]} values"
                 )
@@ -85,7 +94,7 @@ def joints(
         obj = _get(msg, src.field, src.topic)
         if src.position:
             arrays = [
-                np.asarray(_get(obj, f, src.topic), dtype=np.float64).reshape(-1) if f else None
+                _floats(_get(obj, f, src.topic), src, f"an array of joint values in {f!r}") if f else None
                 for f in (src.position, src.velocity, src.effort)
             ]
             nj = arrays[0].shape[0]  # type: ignore[union-attr]
@@ -93,7 +102,7 @@ def joints(
                 names = tuple(f"joint{i + 1}" for i in range(nj))
         else:
             if not hasattr(obj, "position"):
-                raise RecordingError(
+                raise TopicMapError(
                     f"topic {src.topic} field {src.field or '<message>'}: expected a sensor_msgs/JointState, "
                     f"got {type(obj).__name__}"
                 )
@@ -117,7 +126,7 @@ def audio(messages: Iterable[tuple[int, Any]], src: StreamSource) -> tuple[np.nd
         obj = _get(msg, src.field, src.topic)
         data_holder = getattr(obj, "audio", obj)
         if not hasattr(data_holder, "data"):
-            raise RecordingError(
+            raise TopicMapError(
                 f"topic {src.topic}: expected audio_common_msgs/AudioDataStamped or AudioData, got {type(obj).__name__}"
             )
         datas.append(np.asarray(data_holder.data, dtype=np.uint8).tobytes())

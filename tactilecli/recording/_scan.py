@@ -16,10 +16,13 @@ Damage handling:
 
 from __future__ import annotations
 
+import mmap
+import os
 import struct
 import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -136,23 +139,6 @@ class _Cursor:
         return out
 
 
-def _decompress(compression: str, data: bytes, size: int, where: str) -> bytes:
-    try:
-        if compression == "":
-            return data
-        if compression == "zstd":
-            import zstandard
-
-            return zstandard.ZstdDecompressor().decompress(data, max_output_size=max(size, 1))
-        if compression == "lz4":
-            import lz4.frame
-
-            return bytes(lz4.frame.decompress(data))
-    except Exception as exc:  # zstd.ZstdError, RuntimeError from lz4: both mean damaged bytes
-        raise CorruptRecordingError(f"{where}: {compression} data does not decompress ({exc})") from exc
-    raise RecordingError(f"{where}: unsupported chunk compression {compression!r} (expected zstd, lz4 or none)")
-
-
 class _Walker:
     def __init__(self, path: Path, data: bytes) -> None:
         self.path = path
@@ -203,7 +189,8 @@ class _Walker:
 
     # -------------------------------------------------------------- chunks
 
-    def chunk(self, cur: _Cursor, offset: int, indexes: list[tuple[int, int, int]]) -> None:
+    def chunk_ref(self, cur: _Cursor, offset: int, indexes: list[tuple[int, int, int]]) -> _ChunkRef:
+        """Parse a Chunk record's header; the payload stays in the file buffer."""
         where = f"{self.name}: chunk at offset {offset}"
         cur.where = where
         cur.need(_CHUNK.size)
@@ -211,73 +198,151 @@ class _Walker:
         cur.pos += _CHUNK.size
         compression = cur.string()
         clen = cur.u64()
-        payload = cur.raw(clen)
+        cur.need(clen)
         if usize > _MAX_UNCOMPRESSED:
             raise CorruptRecordingError(f"{where}: uncompressed size {usize} is impossible")
-        records = _decompress(compression, payload, usize, where)
-        if len(records) != usize:
-            raise CorruptRecordingError(
-                f"{where}: decompressed to {len(records)} bytes, header says {usize}"
-            )
-        if crc != 0:
-            computed = zlib.crc32(records)
-            if computed != crc:
-                raise CorruptRecordingError(
-                    f"{where}: CRC mismatch (stored 0x{crc:08x}, computed 0x{computed:08x})"
-                )
-        self.chunk_count += 1
-        buf = np.frombuffer(records, dtype=np.uint8)
-        if indexes:
-            self._indexed(records, buf, indexes, where)
-        else:
-            self._walk_inner(records, buf, 0, len(records), where)
+        if compression not in ("", "zstd", "lz4"):
+            raise RecordingError(f"{where}: unsupported chunk compression {compression!r} (expected zstd, lz4 or none)")
+        return _ChunkRef(offset, compression, cur.pos, clen, usize, crc, indexes)
 
-    def _indexed(self, records: bytes, buf: np.ndarray, indexes: list[tuple[int, int, int]], where: str) -> None:
-        """Locate messages through the chunk's Message Index records, checked with numpy.
+    def load_chunks(self, refs: list[_ChunkRef]) -> None:
+        """Decompress every chunk into one buffer, check CRCs, then locate messages in order.
 
-        The indexed records must be Message records of the indexed channel that tile the chunk
-        without overlap; the bytes between them (schemas, channels, unindexed messages) are walked.
+        Uncompressed chunks are used in place (in the file buffer); compressed ones are
+        decompressed into one shared buffer. Messages are then located for all chunks at once.
         """
-        size = len(records)
-        cids, offs_list = [], []
-        for cid, pos, n in indexes:
-            entries = np.frombuffer(self.data, dtype="<u8", count=2 * n, offset=pos).reshape(n, 2)
-            offs_list.append(entries[:, 1])
-            cids.append(np.full(n, cid, dtype=np.int64))
-        offs_u = np.concatenate(offs_list) if offs_list else np.zeros(0, dtype=np.uint64)
-        if offs_u.shape[0] == 0:
-            self._walk_inner(records, buf, 0, size, where)
+        total = sum(r.usize for r in refs if r.compression)
+        big = bytearray(total)
+        mv = memoryview(big)
+        data = memoryview(self.data)
+        zstd_d = None
+        base = 0
+        placed: list[tuple[Any, int]] = []  # (buffer, start of the chunk's records in it)
+        for r in refs:
+            where = f"{self.name}: chunk at offset {r.offset}"
+            payload = data[r.start : r.start + r.clen]
+            if r.compression == "":
+                if r.clen != r.usize:
+                    raise CorruptRecordingError(f"{where}: uncompressed chunk holds {r.clen} bytes, header says {r.usize}")
+                out, got = payload, r.usize
+                placed.append((self.data, r.start))
+            else:
+                out = mv[base : base + r.usize]
+                try:
+                    if r.compression == "zstd":
+                        import zstandard
+
+                        zstd_d = zstd_d or zstandard.ZstdDecompressor()
+                        with zstd_d.stream_reader(payload, read_across_frames=True) as reader:
+                            got = reader.readinto(out) if r.usize else 0
+                            if got == r.usize and reader.read(1):
+                                got += 1
+                    else:
+                        import lz4.frame
+
+                        raw = lz4.frame.decompress(bytes(payload))
+                        got = len(raw)
+                        if got == r.usize:
+                            out[:] = raw
+                except Exception as exc:  # zstd.ZstdError, lz4 RuntimeError: both mean damaged bytes
+                    raise CorruptRecordingError(f"{where}: {r.compression} data does not decompress ({exc})") from exc
+                if got != r.usize:
+                    raise CorruptRecordingError(
+                        f"{where}: decompressed to {'more than ' if got > r.usize else ''}{got} bytes, header says {r.usize}"
+                    )
+                placed.append((big, base))
+                base += r.usize
+            if r.crc != 0:
+                computed = zlib.crc32(out)
+                if computed != r.crc:
+                    raise CorruptRecordingError(
+                        f"{where}: CRC mismatch (stored 0x{r.crc:08x}, computed 0x{computed:08x})"
+                    )
+        self.chunk_count += len(refs)
+        arrays = {id(self.data): np.frombuffer(self.data, dtype=np.uint8), id(big): np.frombuffer(big, dtype=np.uint8)}
+        # Chunks whose indexes tile them exactly take the vectorised path; others are walked.
+        indexed = [k for k, r in enumerate(refs) if r.indexes]
+        for k, r in enumerate(refs):
+            if not r.indexes:
+                src, b0 = placed[k]
+                self._walk_inner(src, arrays[id(src)], b0, b0 + r.usize, f"{self.name}: chunk at offset {r.offset}")
+        for key in (id(self.data), id(big)):
+            ks = [k for k in indexed if id(placed[k][0]) == key]
+            if ks:
+                self._indexed_all(placed[ks[0]][0], arrays[key], [refs[k] for k in ks], [placed[k][1] for k in ks])
+        # One part per channel per buffer: offsets are buffer-global.
+        for m in self.messages.values():
+            merged: dict[int, tuple[np.ndarray, list[np.ndarray]]] = {}
+            for b, o in m.parts:
+                merged.setdefault(id(b), (b, []))[1].append(o)
+            m.parts = [(b, np.concatenate(os_) if len(os_) > 1 else os_[0]) for b, os_ in merged.values()]
+
+    def _indexed_all(self, records: Any, buf: np.ndarray, refs: list[_ChunkRef], bases: list[int]) -> None:
+        """Locate the messages of many chunks (all in ``buf``) through their Message Index records.
+
+        Checked with numpy: every indexed record is a Message of the indexed channel, inside its
+        chunk, and records do not overlap. A chunk whose indexed records do not cover it exactly
+        (schemas or channels inside, unindexed messages) has its gaps walked record by record.
+        """
+        offs_l, cid_l, chunk_l = [], [], []
+        for k, (r, b0) in enumerate(zip(refs, bases, strict=True)):
+            for cid, pos, n in r.indexes:
+                if n:
+                    e = np.frombuffer(self.data, dtype="<u8", count=2 * n, offset=pos).reshape(n, 2)
+                    offs_l.append(e[:, 1])
+                    cid_l.append(np.full(n, cid, dtype=np.int64))
+                    chunk_l.append(np.full(n, k, dtype=np.int64))
+        if not offs_l:
+            for r, b0 in zip(refs, bases, strict=True):
+                self._walk_inner(records, buf, b0, b0 + r.usize, f"{self.name}: chunk at offset {r.offset}")
             return
-        if int(offs_u.max()) > size - 31:
-            raise CorruptRecordingError(f"{where}: a message index points outside the chunk ({size} bytes)")
-        offs = offs_u.astype(np.int64)
-        cid_all = np.concatenate(cids)
-        order = np.argsort(offs, kind="stable")
-        offs_s, cid_s = offs[order], cid_all[order]
-        heads = buf[offs_s[:, None] + np.arange(11)]
-        ops = heads[:, 0]
+        usize = np.array([r.usize for r in refs], dtype=np.int64)
+        base = np.array(bases, dtype=np.int64)
+        local_u = np.concatenate(offs_l)
+        cid_all = np.concatenate(cid_l)
+        chunk_all = np.concatenate(chunk_l)
+        bad = local_u > (usize[chunk_all] - 31).clip(0).astype(np.uint64)
+        if bad.any():
+            k = int(chunk_all[np.argmax(bad)])
+            raise CorruptRecordingError(
+                f"{self.name}: chunk at offset {refs[k].offset}: a message index points outside the chunk"
+            )
+        offs = local_u.astype(np.int64) + base[chunk_all]
+        win = np.lib.stride_tricks.as_strided(buf, shape=(max(buf.shape[0] - 10, 0), 11), strides=(1, 1), writeable=False)
+        heads = win[offs]
         lens = np.ascontiguousarray(heads[:, 1:9]).view("<u8").reshape(-1)
         rec_cid = heads[:, 9].astype(np.int64) | (heads[:, 10].astype(np.int64) << 8)
-        if (ops != OP.MESSAGE).any() or (rec_cid != cid_s).any() or (lens < 22).any():
-            raise CorruptRecordingError(f"{where}: message index does not match the chunk's records")
-        ends = offs_s + 9 + lens.astype(np.int64)
-        if int(ends.max()) > size or (offs_s[1:] < ends[:-1]).any():
-            raise CorruptRecordingError(f"{where}: message index entries overlap or run past the chunk")
-        gap_starts = np.concatenate([[0], ends])
-        gap_ends = np.concatenate([offs_s, [size]])
-        gaps = np.nonzero(gap_ends > gap_starts)[0]
-        for g in gaps.tolist():
-            self._walk_inner(records, buf, int(gap_starts[g]), int(gap_ends[g]), where)
-        for cid, pos, n in indexes:
-            if n and cid not in self.channels:
-                raise CorruptRecordingError(f"{where}: message index for unknown channel {cid}")
-        start = 0
-        for cid, _pos, n in indexes:
-            if n:
-                self._msgs(cid).parts.append((buf, offs[start : start + n]))
-            start += n
+        ok = (heads[:, 0] == OP.MESSAGE) & (rec_cid == cid_all) & (lens >= 22) & (lens <= usize[chunk_all].astype(np.uint64))
+        ends = offs + 9 + lens.astype(np.int64)
+        ok &= ends <= base[chunk_all] + usize[chunk_all]
+        if not ok.all():
+            k = int(chunk_all[np.argmin(ok)])
+            raise CorruptRecordingError(
+                f"{self.name}: chunk at offset {refs[k].offset}: message index does not match the chunk's records"
+            )
+        order = np.argsort(offs, kind="stable")
+        so, se = offs[order], ends[order]
+        if (so[1:] < se[:-1]).any():
+            k = int(chunk_all[order][1:][np.argmax(so[1:] < se[:-1])])
+            raise CorruptRecordingError(f"{self.name}: chunk at offset {refs[k].offset}: message index entries overlap")
+        covered = np.bincount(chunk_all, weights=(ends - offs).astype(np.float64), minlength=len(refs))
+        for k in np.nonzero(covered.astype(np.int64) != usize)[0].tolist():
+            r, b0 = refs[k], bases[k]
+            mask = chunk_all[order] == k
+            ko, ke = so[mask], se[mask]
+            gap_starts = np.concatenate([[b0], ke])
+            gap_ends = np.concatenate([ko, [b0 + r.usize]])
+            for g in np.nonzero(gap_ends > gap_starts)[0].tolist():
+                self._walk_inner(records, buf, int(gap_starts[g]), int(gap_ends[g]), f"{self.name}: chunk at offset {r.offset}")
+        unknown = set(np.unique(cid_all).tolist()) - set(self.channels)
+        if unknown:
+            raise CorruptRecordingError(f"{self.name}: message index for unknown channel {min(unknown)}")
+        # Each channel's messages in file (= write) order, so jumps back in time stay visible.
+        cs = cid_all[order]
+        for cid in np.unique(cs).tolist():
+            self._msgs(int(cid)).parts.append((buf, so[cs == cid]))
 
-    def _walk_inner(self, records: bytes, buf: np.ndarray, pos: int, end: int, where: str) -> None:
+    def _walk_inner(self, records: bytearray, buf: np.ndarray, pos: int, end: int, where: str) -> None:
         per_channel: dict[int, list[int]] = {}
         while pos < end:
             if pos + 9 > end:
@@ -304,22 +369,42 @@ class _Walker:
             self._msgs(cid).parts.append((buf, np.asarray(offs, dtype=np.int64)))
 
 
+@dataclass
+class _ChunkRef:
+    offset: int
+    compression: str
+    start: int
+    clen: int
+    usize: int
+    crc: int
+    indexes: list[tuple[int, int, int]]
+
+
+def _map_file(path: Path) -> Any:
+    """The file's bytes: a read-only memory map (bytes for empty or tiny files)."""
+    try:
+        with path.open("rb") as f:
+            size = os.fstat(f.fileno()).st_size
+            if size < 1 << 16:
+                return f.read()
+            return mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ)
+    except OSError as exc:
+        raise RecordingError(f"{path}: cannot read ({exc.strerror or exc})") from exc
+
+
 def scan_mcap(path: Path) -> Scan:
     """Read ``path`` (an MCAP file) into a :class:`Scan`. See the module docstring for errors."""
-    try:
-        data = path.read_bytes()
-    except OSError as exc:
-        raise RecordingError(f"{path}: cannot read ({exc.strerror})") from exc
+    data = _map_file(path)
     name = str(path)
-    if not data:
+    if not len(data):
         raise RecordingError(f"{name}: empty file (expected an MCAP recording)")
-    if not data.startswith(MAGIC):
+    if data[: len(MAGIC)] != MAGIC:
         if data[: len(MAGIC)] == MAGIC[: len(data[: len(MAGIC)])]:
             raise RecordingError(f"{name}: file cut at byte {len(data)} inside the MCAP magic; no messages")
         head = data[:12]
         hint = " (a ROS 1 bag: name it .bag)" if head.startswith(b"#ROSBAG") else ""
         raise RecordingError(f"{name}: not an MCAP file (starts with {head!r}, expected {MAGIC!r}){hint}")
-    complete = len(data) >= 2 * len(MAGIC) + 9 and data.endswith(MAGIC)
+    complete = len(data) >= 2 * len(MAGIC) + 9 and data[-len(MAGIC) :] == MAGIC
     w = _Walker(path, data)
     profile = library = ""
     pos, end = len(MAGIC), len(data)
@@ -328,11 +413,13 @@ def scan_mcap(path: Path) -> Scan:
     pending_chunk: tuple[int, int, int] | None = None  # (offset, body start, body end)
     pending_idx: list[tuple[int, int, int]] = []
 
+    refs: list[_ChunkRef] = []
+
     def flush_chunk() -> None:
         nonlocal pending_chunk, pending_idx
         if pending_chunk is not None:
             off, b0, b1 = pending_chunk
-            w.chunk(_Cursor(data, b0, b1, f"{name}: chunk at offset {off}"), off, pending_idx)
+            refs.append(w.chunk_ref(_Cursor(data, b0, b1, f"{name}: chunk at offset {off}"), off, pending_idx))
         pending_chunk, pending_idx = None, []
 
     while pos < end:
@@ -390,6 +477,7 @@ def scan_mcap(path: Path) -> Scan:
         pos = body + length
         last_good = pos
     flush_chunk()
+    w.load_chunks(refs)
     for cid in w.pending_channels:
         raise CorruptRecordingError(f"{name}: channel {cid} refers to a schema that is not in the file")
     if truncated_at is None and pos >= end and not complete:

@@ -226,7 +226,7 @@ def _check_series(name: str, role: str, stamps: np.ndarray, values: np.ndarray, 
 
 
 def _assemble(source: Any, tm: TopicMap, path: Path, metadata: dict[str, dict[str, str]], warnings: list[str],
-              images: bool, log_span: tuple[int, int] | None) -> Recording:
+              images: bool, log_span: Any) -> Recording:
     topics = source.topics()
     name = source.name
     audio = _audio(source, tm, topics, warnings)
@@ -280,8 +280,8 @@ def _assemble(source: Any, tm: TopicMap, path: Path, metadata: dict[str, dict[st
     if spans:
         start = int(min(int(s.min()) for s in spans))
         end = int(max(int(s.max()) for s in spans))
-    elif log_span is not None:
-        start, end = log_span
+    elif log_span is not None and log_span() is not None:
+        start, end = log_span()
     else:
         start = end = 0
     return Recording(
@@ -330,12 +330,12 @@ def read_recording(path: str | Path, topic_map: str | Path | TopicMap | None = N
         if not scan.complete:
             warnings.append(_truncation_warning(scan))
         try:
-            return _assemble(_McapSource(scan), tm, path, scan.metadata, warnings, images, _log_span(scan))
+            return _assemble(_McapSource(scan), tm, path, scan.metadata, warnings, images, lambda: _log_span(scan))
         except (ValueError, IndexError, OverflowError, UnicodeDecodeError) as exc:
             raise CorruptRecordingError(f"{path}: message bytes do not decode ({type(exc).__name__}: {exc})") from exc
     source = _RosbagsSource(path)
     try:
-        return _assemble(source, tm, path, {}, [], images, None)
+        return _assemble(source, tm, path, {}, [], images, lambda: None)
     finally:
         source.close()
 

@@ -27,6 +27,7 @@ from tactilecli.errors import RecordingError
 from tactilecli.recording import _cdr
 from tactilecli.recording._generic import build_message
 from tactilecli.recording._mcap import MAGIC, OP, pack_bytes32, pack_map_str, pack_record, pack_str
+from tactilecli.recording.metadata import validate_metadata
 from tactilecli.recording.msgdefs import schema_text, typestore
 
 __all__ = ["COMPRESSIONS", "RecordingWriter", "TOPICS"]
@@ -269,6 +270,8 @@ class RecordingWriter:
             raise RecordingError(
                 f"metadata {name!r} key {bad[0]!r}: expected str -> str (encode structured values as JSON strings)"
             )
+        if name.startswith("tactilecli."):
+            validate_metadata(name, data)
         start = self._pos
         self._emit(pack_record(OP.METADATA, pack_str(name) + pack_map_str(data)))
         self._metadata_indexes.append(

@@ -6,7 +6,7 @@ Stages and what marks each complete (a complete stage is skipped, so a crashed d
     dataset     OUT/dataset/manifest.json            tactilecli.dataset.ingest
     train       OUT/run/model.safetensors            tactilecli.train.train_rep (resumes from checkpoints/)
     evaluate    OUT/run/eval/{seen,unseen}.json      tactilecli.evaluate.evaluate
-    decode      OUT/run/decode/paraphrases-*.json    tactilecli.evaluate.decode(vocab="paraphrases")
+    decode      OUT/run/decode/{paraphrases,strict}-*.json  tactilecli.evaluate.decode(vocab=...)
     stream      OUT/run/stream/{seen,unseen}.json    tactilecli.evaluate.decode(stream=True)
     embed       OUT/run/embed/{seen,unseen}.parquet  tactilecli.evaluate.embed
     report      OUT/report/index.html                tactilecli.report.build_report (always rebuilt)
@@ -37,6 +37,8 @@ ProgressFn = Callable[[int, int | None, str], None]
 StageProgress = Callable[[str], Any]
 
 SPLITS: tuple[str, ...] = ("seen", "unseen")
+#: Vocabularies decoded for the report's open-vocabulary figure (training prompts come from evaluate).
+DECODE_VOCABS: tuple[str, ...] = ("paraphrases", "strict")
 STAGES: tuple[str, ...] = ("benchmark", "dataset", "train", "evaluate", "decode", "stream", "embed", "report")
 
 
@@ -131,29 +133,30 @@ def run_demo(
           lambda cb: _call("tactilecli.train", "train_rep")(
               data, run, preset="cpu", resume=(run / "checkpoints" / "last.json").is_file(), on_progress=cb))
 
-    def split_stage(name: str, path: Callable[[str], Path], kind: str, fn: Callable[[str], Any]) -> None:
-        todo = [s for s in SPLITS if not (_doc_ok(path(s), kind) if kind else path(s).is_file())]
+    def items_stage(name: str, items: list[Any], path: Callable[[Any], Path], kind: str, fn: Callable[[Any], Any]) -> None:
+        todo = [it for it in items if not (_doc_ok(path(it), kind) if kind else path(it).is_file())]
 
         def work(cb: ProgressFn) -> None:
-            for i, split in enumerate(todo):
-                cb(i, len(todo), split)
-                doc = fn(split)
+            for i, it in enumerate(todo):
+                cb(i, len(todo), "-".join(it) if isinstance(it, tuple) else str(it))
+                doc = fn(it)
                 if kind:
-                    _write_doc(path(split), doc, kind)
-                elif not path(split).is_file():
-                    raise ConfigError(f"demo: {name} for split {split!r} did not write {path(split)}")
+                    _write_doc(path(it), doc, kind)
+                elif not path(it).is_file():
+                    raise ConfigError(f"demo: {name} for {it!r} did not write {path(it)}")
             cb(len(todo), len(todo), "done")
 
         stage(name, not todo, work)
 
-    evaluate = lambda s: _call("tactilecli.evaluate", "evaluate")(run, data, split=s)  # noqa: E731
-    decode = lambda s: _call("tactilecli.evaluate", "decode")(run, data, split=s, vocab="paraphrases")  # noqa: E731
-    stream = lambda s: _call("tactilecli.evaluate", "decode")(run, data, split=s, stream=True)  # noqa: E731
-    embed = lambda s: _call("tactilecli.evaluate", "embed")(run, data, split=s, out=run / "embed" / f"{s}.parquet")  # noqa: E731
-    split_stage("evaluate", lambda s: run / "eval" / f"{s}.json", "evaluation", evaluate)
-    split_stage("decode", lambda s: run / "decode" / f"paraphrases-{s}.json", "decode", decode)
-    split_stage("stream", lambda s: run / "stream" / f"{s}.json", "stream", stream)
-    split_stage("embed", lambda s: run / "embed" / f"{s}.parquet", "", embed)
+    items_stage("evaluate", list(SPLITS), lambda s: run / "eval" / f"{s}.json", "evaluation",
+                lambda s: _call("tactilecli.evaluate", "evaluate")(run, data, split=s))
+    items_stage("decode", [(v, s) for v in DECODE_VOCABS for s in SPLITS],
+                lambda it: run / "decode" / f"{it[0]}-{it[1]}.json", "decode",
+                lambda it: _call("tactilecli.evaluate", "decode")(run, data, split=it[1], vocab=it[0]))
+    items_stage("stream", list(SPLITS), lambda s: run / "stream" / f"{s}.json", "stream",
+                lambda s: _call("tactilecli.evaluate", "decode")(run, data, split=s, stream=True))
+    items_stage("embed", list(SPLITS), lambda s: run / "embed" / f"{s}.parquet", "",
+                lambda s: _call("tactilecli.evaluate", "embed")(run, data, split=s, out=run / "embed" / f"{s}.parquet"))
 
     def report(cb: ProgressFn) -> None:
         from tactilecli.report.builder import build_report

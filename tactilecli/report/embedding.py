@@ -87,12 +87,36 @@ def read_embed_table(path: Path) -> EmbedTable:
     return EmbedTable(path, [str(t) for t in df["trial_id"]], labels, vectors, selected)
 
 
-def read_anchors(path: Path) -> dict[str, tuple[list[str], np.ndarray]]:
-    """Text anchors per axis: ``{axis: (classes, float32 (C, D))}`` from ``anchors.safetensors``.
+def _object_space(text: np.ndarray, config: dict[str, Any] | None) -> np.ndarray | None:
+    """Map (C, text_dim) text anchors into the run's object space with its fixed projection.
 
-    Accepted tensor names: ``<axis>`` with shape (n_classes, D) in ``AXIS_CLASSES`` order, or
-    ``<axis>/<class>`` (also ``.`` or ``:`` as separator) with shape (D,) or (n_prompts, D),
-    prompts averaged. Unrecognised layouts give an empty result (the figure then shows objects only).
+    The projection is the model's own seeded map (``tactilecli.models.text_projection``), rebuilt
+    from ``config["model"]`` (``d_obj``, ``text_dim``, ``text_proj_seed``); ``None`` without them.
+    """
+    model = (config or {}).get("model")
+    if not isinstance(model, dict) or "d_obj" not in model:
+        return None
+    try:
+        from tactilecli.models.model import text_projection
+
+        proj = text_projection(int(model["d_obj"]), int(model.get("text_dim", text.shape[1])),
+                               int(model.get("text_proj_seed", 0))).numpy()
+    except Exception:  # a run written by another version: anchors are then left out
+        return None
+    if proj.shape[1] != text.shape[1]:
+        return None
+    out = text.astype(np.float32) @ proj.T
+    return out / np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-12)
+
+
+def read_anchors(path: Path, config: dict[str, Any] | None = None) -> dict[str, tuple[list[str], np.ndarray]]:
+    """Text anchors per axis in the object space: ``{axis: (classes, float32 (C, D))}``.
+
+    Accepted tensors in ``anchors.safetensors``: ``object.<axis>`` (C, d_obj), already in the
+    object space; ``text.<axis>`` (C, text_dim), mapped with the run's projection (see
+    :func:`_object_space`); ``<axis>`` (C, D); or ``<axis>/<class>`` (also ``.``/``:``) with shape
+    (D,) or (n_prompts, D), prompts averaged. ``C`` follows ``AXIS_CLASSES``. Unrecognised layouts
+    give an empty result (the figure then shows the objects only).
     """
     from safetensors.numpy import load_file
 
@@ -103,7 +127,18 @@ def read_anchors(path: Path) -> dict[str, tuple[list[str], np.ndarray]]:
     out: dict[str, tuple[list[str], np.ndarray]] = {}
     for axis in AXES:
         classes = list(AXIS_CLASSES[axis])
-        if axis in tensors and tensors[axis].ndim == 2 and tensors[axis].shape[0] == len(classes):
+
+        def full(t: np.ndarray | None) -> bool:
+            return t is not None and t.ndim == 2 and t.shape[0] == len(classes)
+
+        if full(tensors.get(f"object.{axis}")):
+            out[axis] = (classes, tensors[f"object.{axis}"].astype(np.float32))
+            continue
+        if full(tensors.get(f"text.{axis}")):
+            mapped = _object_space(tensors[f"text.{axis}"], config)
+            out[axis] = (classes, mapped if mapped is not None else tensors[f"text.{axis}"].astype(np.float32))
+            continue
+        if full(tensors.get(axis)):
             out[axis] = (classes, tensors[axis].astype(np.float32))
             continue
         found, vecs = [], []

@@ -164,11 +164,11 @@ POLICY_RESULTS: dict[str, tuple[PaperPolicyRow, ...]] = {
 
 #: Aliases: a normalised variant name (lower case, ``-``/space -> ``_``) -> paper row key.
 _VARIANT_ALIASES: dict[str, str] = {
-    "vib": "vib", "vibro": "vib", "vibrotactile": "vib", "audio": "vib", "mel": "vib", "vib_only": "vib",
+    "vib": "vib", "vibro": "vib", "vibrotactile_only": "vib", "vibro_only": "vib", "vibrotactile": "vib", "audio": "vib", "mel": "vib", "vib_only": "vib",
     "audio_only": "vib", "mel_only": "vib",
-    "vib_force": "vib_force", "audio_force": "vib_force", "mel_wrench": "vib_force", "vib_wrench": "vib_force",
+    "vib_force": "vib_force", "vibro_force": "vib_force", "vibrotactile___force": "vib_force", "audio_force": "vib_force", "mel_wrench": "vib_force", "vib_wrench": "vib_force",
     "mel_force": "vib_force", "audio_wrench": "vib_force",
-    "vib_vel": "vib_vel", "vib_velocity": "vib_vel", "audio_velocity": "vib_vel", "mel_velocity": "vib_vel",
+    "vib_vel": "vib_vel", "vibro_velocity": "vib_vel", "vibrotactile___velocity": "vib_vel", "vib_velocity": "vib_vel", "audio_velocity": "vib_vel", "mel_velocity": "vib_vel",
     "audio_vel": "vib_vel", "mel_vel": "vib_vel",
     "mean_all": "mean_all", "mean_pool": "mean_all", "meanpool": "mean_all", "mean": "mean_all",
     "mean_pooling": "mean_all", "mean_pool_all": "mean_all",
@@ -180,6 +180,8 @@ _VARIANT_ALIASES: dict[str, str] = {
     "mean_pool_per_ep": "mean_per_ep",
     "ours": "ours", "full": "ours", "topk": "ours", "top_k": "ours", "all": "ours", "default": "ours",
     "all_modalities": "ours", "text": "ours", "triplet": "ours",
+    "ours_(all_modalities,_top_k)": "ours", "mean_pooling_over_all_eps": "mean_all",
+    "attention_over_all_eps": "attention_all", "random_3_tokens_per_ep": "random_per_ep", "mean_pooling_per_ep": "mean_per_ep",
     "ce": "ce", "ce_baseline": "ce", "cross_entropy": "ce", "classifier": "ce",
 }
 

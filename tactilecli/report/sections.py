@@ -173,7 +173,7 @@ def embedding(inputs: Inputs, out: Path) -> Section:
     if not runs:
         raise Omitted("no RUN/embed/<split>.parquet among the inputs")
     run = runs[0]
-    anchors = read_anchors(run.anchors) if run.anchors else {}
+    anchors = read_anchors(run.anchors, run.config) if run.anchors else {}
     sec = Section("embedding", "Embedding space",
                   f"UMAP of the object embeddings of run {run.path} together with its text anchors (★), one panel per "
                   "axis, coloured by the true label (the paper's embedding figure).")
@@ -284,6 +284,19 @@ def vocab(inputs: Inputs, out: Path) -> Section:
                       *(fmt_mean_std(stats[s][0], stats[s][1]) if s in stats else "–" for s in ("seen", "unseen")),
                       *(f"{x:.2f}" for x in p) if p else ("–", "–"))
         rows_all.append((label, rows))
+    for exp in inputs.experiments:  # the `vocab` suite: one variant per vocabulary, pooled over seeds
+        rows = []
+        for v in exp.doc["variants"]:
+            if not v.get("vocab"):
+                continue
+            stats = {k: st["mean"] for k, st in variant_stats(v).items() if "mean" in st}
+            rows.append((str(v["vocab"]), stats))
+            p = VOCAB_ACCURACY.get(str(v["vocab"]))
+            table.add(f"experiment {exp.suite} / {v.get('label') or v['vocab']}",
+                      *(fmt_mean_std(stats[s][0], stats[s][1]) if s in stats else "–" for s in ("seen", "unseen")),
+                      *(f"{x:.2f}" for x in p) if p else ("–", "–"))
+        if rows:
+            rows_all.append((f"experiment {exp.suite}", rows))
     if not rows_all:
         raise Omitted("no RUN/decode/<vocab>-<split>.json among the inputs")
     for label, rows in rows_all:

@@ -65,6 +65,13 @@ def _load_model() -> Any:
             os.environ["TRANSFORMERS_OFFLINE"] = "1"
             from sentence_transformers import SentenceTransformer
 
+            try:  # the weights-loading bar of transformers would clutter a CLI's stderr
+                from transformers.utils import logging as hf_logging
+
+                hf_logging.disable_progress_bar()
+            except ImportError:  # pragma: no cover
+                pass
+
             try:
                 _MODEL = SentenceTransformer(str(model_dir()), device="cpu")
             except Exception as exc:  # library errors of any kind: translate once

@@ -68,13 +68,13 @@ PRESETS: dict[str, dict[str, dict[str, Any]]] = {
     },
     "cpu": {
         "model": {"cnn_widths": [16, 32, 64, 128], "norm": "group", "nograd_unselected": True},
-        "training": {"epochs": 40, "batch_size": 8, "lr": 1e-3, "object_anchored": True},
+        "training": {"epochs": 40, "batch_size": 8, "lr": 1e-3},
     },
     # a few seconds on any machine: CLI tests and smoke runs
     "tiny": {
         "model": {"cnn_widths": [4, 8], "norm": "group", "nograd_unselected": True, "d_token": 32,
                   "d_hidden": 32, "d_obj": 32, "mlp_hidden": 32, "k": 4},
-        "training": {"epochs": 2, "batch_size": 4, "lr": 1e-3, "object_anchored": True},
+        "training": {"epochs": 2, "batch_size": 4, "lr": 1e-3},
     },
 }
 

@@ -33,10 +33,10 @@ __all__ = ["AudioEngine", "Excitation", "render_contact_audio"]
 
 SAMPLE_RATE = 44100
 #: Microphone sensitivity: full scale (1.0) per m/s of wall velocity, and per N of contact force.
-VELOCITY_SCALE = 2.2
-FORCE_SCALE = 0.004
+VELOCITY_SCALE = 0.6
+FORCE_SCALE = 0.0015
 ROOM_LEVEL = 0.0025
-MOTOR_LEVEL = 0.02
+MOTOR_LEVEL = 0.012
 NOISE_TABLE = 1 << 17
 _BLOCK = 2048
 MAX_TAIL_S = 2.5

@@ -235,7 +235,7 @@ def make_container(object_id: str, material: str, rigidity: str, *, seed: int | 
     sub = WALL_SUBSTANCES[sub_name]
     if sub.material != material:
         raise ConfigError(f"object: substance={sub_name!r} is {sub.material}, not material={material!r}")
-    r = radius_m if radius_m is not None else float(rng.uniform(0.030, 0.050))
+    r = radius_m if radius_m is not None else float(rng.uniform(0.026, 0.038))
     h = height_m if height_m is not None else float(rng.uniform(0.10, 0.18))
     t = wall_m if wall_m is not None else float(rng.uniform(t_lo, t_hi))
     for name, v, lo, hi in (("radius", r, 0.01, 0.2), ("height", h, 0.03, 0.5), ("wall", t, 2e-5, 0.02)):

@@ -157,6 +157,9 @@ class SensorModel:
         self.prev_pos, self.prev_rot = p_ext[-2:].copy(), R_ext[-2:].copy()
         load_b = G_VEC[None, :] - acc  # specific load on the object, base frame
         load_c = np.einsum("nji,nj->ni", R, load_b)  # container frame
+        fcom = p_ext + np.einsum("nij,j->ni", R_ext, self.fill_com)
+        acc_f = (fcom[2:] - 2 * fcom[1:-1] + fcom[:-2]) / dt**2
+        load_f = np.einsum("nji,nj->ni", R, G_VEC[None, :] - acc_f)  # at the contents' centre
         width = motion.gripper_width
         held = width < 2 * obj.radius_m - HOLD_MARGIN_M
         bottom_z = p[:, 2] + R[:, 2, 2] * self.bottom_offset[2]
@@ -167,7 +170,7 @@ class SensorModel:
 
         force_c = np.zeros((n, 3))
         m_rigid = obj.total_mass_kg
-        lat = load_c[:, :2]
+        lat = load_f[:, :2]
         band_env = np.zeros(n)
         exc_parts: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
         if self.slosh is not None:
@@ -181,11 +184,11 @@ class SensorModel:
             force_c[:, 2] += m1 * load_c[:, 2]
             m_rigid -= m1
             # slosh noise: the free surface breaks up above ~2 cm/s of wave velocity
-            band_env += 0.6 * math.sqrt(m1) * np.maximum(np.hypot(xd[:, 0], xd[:, 1]) - 0.02, 0.0)
+            band_env += 2.0 * math.sqrt(m1) * np.maximum(np.hypot(xd[:, 0], xd[:, 1]) - 0.02, 0.0)
         elif self.grain is not None:
             mob, f, z, b, a = self.grain
             w = 2 * math.pi * f
-            mu_g = obj.internal_friction * np.abs(load_c[:, 2:3])
+            mu_g = 0.5 * obj.internal_friction * np.abs(load_f[:, 2:3])  # surface grains slide first
             u = np.sign(lat) * np.maximum(np.abs(lat) - mu_g, 0.0)  # grains slide past friction only
             x = np.empty((n, 2))
             for k in range(2):
@@ -195,14 +198,14 @@ class SensorModel:
             force_c[:, 2] += mob * load_c[:, 2]
             m_rigid -= mob
             speed = np.hypot(xd[:, 0], xd[:, 1])
-            band_env += 0.5 * math.sqrt(mob) * speed
+            band_env += 2.0 * math.sqrt(mob) * speed
             # grain collisions on the wall: Poisson clicks, rate grows with grain speed and count
             n_grains = mob / obj.grain_mass_kg
             rate = np.minimum(n_grains, 3000.0) * speed * 2.0
             counts = self.rng.poisson(np.minimum(rate * dt, 2.0))
             hit = np.flatnonzero(counts)
             if hit.size:
-                j = obj.grain_mass_kg * np.maximum(speed[hit], 0.01) * 1.5 * np.sqrt(
+                j = obj.grain_mass_kg * np.maximum(speed[hit], 0.01) * 8.0 * np.sqrt(
                     np.maximum(rate[hit] * dt, 1.0) / np.maximum(counts[hit], 1))
                 exc_parts.append((hit, j, np.full(hit.size, 1e-4), np.zeros(hit.size)))
         if self.piece > 0 and obj.piece_play_m > 0:
@@ -262,7 +265,7 @@ class SensorModel:
         pops = np.flatnonzero(level != prev_level)
         if pops.size:
             up = level[pops] > prev_level[pops]
-            j = 4e-3 * finger_f[pops] * np.where(up, 1.0, 0.35) * np.abs(level[pops] - prev_level[pops])
+            j = 2e-3 * finger_f[pops] * np.where(up, 1.0, 0.35) * np.abs(level[pops] - prev_level[pops])
             exc_parts.append((pops, j, np.full(pops.size, 3e-4), np.zeros(pops.size)))
 
         # joint-torque wrench estimate: low-pass, 100 Hz, bias drift, noise

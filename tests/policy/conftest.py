@@ -118,3 +118,21 @@ TINY = {
               "n_object_tokens": 2, "n_wrist_tokens": 8},
     "train": {"epochs": 2, "batch_size": 8, "max_steps_per_epoch": 4},
 }
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _one_thread() -> None:
+    # the machine is shared by many jobs: one intra-op thread avoids oversubscription
+    import torch
+
+    torch.set_num_threads(1)
+
+
+@pytest.fixture(scope="session")
+def oracle_run(tmp_path_factory: pytest.TempPathFactory, demoset: Path) -> Path:
+    """A small trained oracle-context run (text anchors from the real MiniLM model)."""
+    from tactilecli.policy import train_policy
+
+    run = tmp_path_factory.mktemp("runs") / "oracle"
+    train_policy(demoset, run, context="oracle", overrides=TINY)
+    return run

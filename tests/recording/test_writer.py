@@ -161,3 +161,18 @@ def test_bad_options(tmp_path: Path) -> None:
     w.close()
     with pytest.raises(RecordingError, match="already closed"):
         w.write_wrench(0, (0, 0, 0), (0, 0, 0))
+
+
+def test_metadata_schema_file_and_validation(tmp_path: Path) -> None:
+    from tactilecli.recording.metadata import METADATA_SCHEMA
+
+    assert json.loads((ROOT / "schemas/recording-metadata.schema.json").read_text()) == METADATA_SCHEMA
+    with RecordingWriter(tmp_path / "m.mcap") as w:
+        w.add_metadata("tactilecli.object", {"object_id": "cup-1", "content": "granular", "geometry": "{\"r\": 0.04}"})
+        w.add_metadata("my_lab.notes", {"operator": "ada"})
+        with pytest.raises(RecordingError, match=r"metadata 'tactilecli.object' key 'content': 'sand' is not one of"):
+            w.add_metadata("tactilecli.object", {"object_id": "cup-1", "content": "sand"})
+        with pytest.raises(RecordingError, match=r"key '<record>': 'trial_id' is a required property"):
+            w.add_metadata("tactilecli.trial", {"seed": "3"})
+        with pytest.raises(RecordingError, match=r"key 'ep_schedule': expected a JSON string"):
+            w.add_metadata("tactilecli.trial", {"trial_id": "t", "ep_schedule": "[swing"})

@@ -63,6 +63,13 @@ def test_report_loads_in_headless_chromium(tmp_path: Path) -> None:
     m = re.search(r'data-images="(\d+)/(\d+)"', dom.stdout)
     assert m is not None, f"the probe did not run: {dom.stdout[:500]}"
     assert (int(m.group(1)), int(m.group(2))) == (n_img, n_img), "an image did not decode"
+    # the probe can tell: a page with one damaged image counts one fewer
+    broken = probe.with_name("broken.html")
+    broken.write_text(re.sub(r'src="data:image/png;base64,[^"]+"', 'src="data:image/png;base64,iVBORw0KGgoAAAA"',
+                             probe.read_text(), count=1))
+    dom = _run(browser, tmp_path / "profile3", "--virtual-time-budget=10000", "--dump-dom", broken.as_uri())
+    m = re.search(r'data-images="(\d+)/(\d+)"', dom.stdout)
+    assert m is not None and (int(m.group(1)), int(m.group(2))) == (n_img - 1, n_img)
 
     shot = tmp_path / "shot.png"
     res = _run(browser, tmp_path / "profile2", "--window-size=1280,2400", "--hide-scrollbars",

@@ -44,10 +44,22 @@ def make_microphone(mic: str | None, audio: Mapping[str, Any] | None = None) -> 
 def make_franky_driver(robot_host: str, mic: str, config: Mapping[str, Any] | None) -> tuple[Robot, Microphone]:
     """A franky robot at ``robot_host`` and the microphones named by ``mic``.
 
-    Nothing connects here: the capture session calls ``robot.connect()`` and
-    ``microphone.start()``. Raises ConfigError for a bad configuration.
+    With ``"world": true`` (the capture's ``--object``) or a ``world`` section (``{"object":
+    {object_id, material, rigidity, content, fill}, "seed": 0}``) the robot is a
+    :class:`~tactilecli.drivers.franky.world.WorldAugmentedRobot` (for franky-sim) and
+    ``--mic world`` (or ``default``) hears the world's object. Nothing connects here: the
+    capture session calls ``robot.connect()`` and ``microphone.start()``. Raises ConfigError
+    for a bad configuration.
     """
     cfg = FrankyConfig.from_dict(config)
     robot = FrankyRobot(robot_host, cfg)
+    if "world" in cfg.extra:  # franky-sim + the synthetic world's object (docs/hardware.md)
+        from tactilecli.drivers.franky.world import WorldAugmentedRobot, world_object
+
+        obj, seed = world_object(cfg.extra)
+        aug = WorldAugmentedRobot(robot, obj, seed=seed)
+        if mic in (None, "", "default", "world"):
+            return aug, aug.microphone
+        return aug, make_microphone(mic, cfg.extra.get("audio"))
     microphone = make_microphone(mic, cfg.extra.get("audio"))
     return robot, microphone

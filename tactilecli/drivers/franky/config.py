@@ -37,6 +37,7 @@ __all__ = ["DEFAULT_STATIONS", "FrankyConfig", "GraspConfig", "Station"]
 _KEYS = {
     "grasp", "realtime", "relative_dynamics_factor", "collision", "gripper", "publish_hz", "stations", "limits",
     "world", "audio",
+    "object", "seed", "placement",  # added by the driver registry (the capture's --object, --seed)
 }
 
 
@@ -195,7 +196,7 @@ class FrankyConfig:
         for name, s in spec.items():
             stations[str(name)] = Station.parse(str(name), s)
         kw["stations"] = stations
-        kw["extra"] = {k: cfg[k] for k in ("world", "audio") if k in cfg}
+        kw["extra"] = {k: cfg[k] for k in ("world", "audio", "object", "seed", "placement") if k in cfg}
         out = cls(**kw)
         for name, st in out.stations.items():
             if st.xyz is not None:

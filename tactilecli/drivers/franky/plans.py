@@ -4,17 +4,17 @@ No robot library is imported here, so plans (and their safety checks) are tested
 The six EPs of the paper (section 3, Appendix table ``random-parameter``) become:
 
 ========== ==================================================================================
-swing      joint 6 (wrist pitch) sweeps ``amplitude_deg`` peak to peak about its start angle;
-           one back-and-forth cycle per ``period_s``, ``repetitions`` cycles. The held object
-           swings like a pendulum.
-shake      the same on joint 7 (wrist roll, about the gripper axis): fast twists.
+swing      joint 5 (forearm roll: about the tool x axis with the hand pointing down) sweeps
+           ``amplitude_deg`` peak to peak about its start angle; one back-and-forth cycle per
+           ``period_s``, ``repetitions`` cycles. The held object swings like a pendulum.
+shake      the same on joint 6 (wrist pitch: about the tool y axis), faster.
 tap_table  from ``lift_m`` above the table (where the schedule's transit left it): down to
            ``press_m`` below contact and back up, one tap per ``period_s``.
 tap_cavity the same above the ceramic surface.
 squeeze    the gripper closes ``squeeze_m`` further with ``grasp_force_n`` and reopens to the
            holding width, one squeeze per ``period_s``.
-slide      resting on the table, pressed ``press_m`` into it: slide ``slide_m`` along +x and
-           back, one cycle per ``period_s``.
+slide      resting on the table, pressed ``press_m`` into it: slide ``slide_m`` along base +y
+           and back, one cycle per ``period_s``.
 transit    the schedule's ``motion``: ``approach``/``move``/``retreat`` go to station ``to`` at
            ``height_m`` (object bottom above the station's surface; ``retreat`` lifts the
            open hand to the carry height), ``grasp``/``release`` close/open the gripper,
@@ -22,10 +22,13 @@ transit    the schedule's ``motion``: ``approach``/``move``/``retreat`` go to st
 ========== ==================================================================================
 
 Periods follow the schedule (``duration_s = period_s * repetitions``): one period is one
-cycle. The paper gives amplitude and period ranges but not the motion that realises them, so
-the joints and axes above are this driver's choice. Read this way, part of the paper's shake
-range (20-30 deg in 0.35-0.5 s) needs more than an FR3 wrist joint's 20 rad/s^2: the safety
-check refuses such a shake before the arm moves (docs/hardware.md lists what passes).
+cycle, and the rotation axes match the world's simulated driver (swing about tool x, shake
+about tool y, slide along y). The paper gives amplitude and period ranges but not the motion
+that realises them. Departure from the world's simulated driver: it reads ``amplitude_deg``
+as a peak (±A, a sinusoid); on an FR3 that needs about 20 rad/s^2 for the paper's swing and
+55 rad/s^2 for its shake, beyond the joints' 15/20 rad/s^2, so this driver reads it as the
+peak-to-peak sweep. Even so a paper-range shake exceeds joint 6 and is refused by the
+safety check before the arm moves (docs/hardware.md lists what passes).
 
 """
 
@@ -69,12 +72,16 @@ class JointSweep:
     cycles: int
 
     def waypoints(self) -> list[tuple[float, float]]:
-        """(offset from the start angle in rad, minimum time in s) in order; ends at the start."""
+        """(offset from the start angle in rad, minimum time in s) in order; ends at the start.
+
+        Every move is rest to rest; the entry and exit half-strokes get a full stroke's time so
+        that they need no more acceleration than the full strokes (half a period more in all).
+        """
         half, stroke = self.amplitude_rad / 2.0, self.cycle_s / 2.0
-        out = [(half, stroke / 2.0)]
+        out = [(half, stroke)]
         for k in range(self.cycles):
             out.append((-half, stroke))
-            out.append((half, stroke) if k < self.cycles - 1 else (0.0, stroke / 2.0))
+            out.append((half, stroke) if k < self.cycles - 1 else (0.0, stroke))
         return out
 
 
@@ -203,7 +210,7 @@ def plan_procedure(proc: Procedure) -> list[Step]:
     steps: list[Step]
     if proc.ep in (EP.swing.value, EP.shake.value):
         amp = math.radians(_num(proc, "amplitude_deg", hi=90.0))
-        steps = [JointSweep(joint=5 if proc.ep == EP.swing.value else 6, amplitude_rad=amp, cycle_s=period, cycles=reps)]
+        steps = [JointSweep(joint=4 if proc.ep == EP.swing.value else 5, amplitude_rad=amp, cycle_s=period, cycles=reps)]
     elif proc.ep in (EP.tap_table.value, EP.tap_cavity.value):
         lift = _num(proc, "lift_m", hi=0.2)
         press = _num(proc, "press_m", hi=0.02)
@@ -217,7 +224,7 @@ def plan_procedure(proc: Procedure) -> list[Step]:
         settle = min(0.2, period / 4.0)
         wps = [((0.0, 0.0, -press), settle)]
         for _ in range(reps):
-            wps += [((dist, 0.0, -press), period / 2.0), ((0.0, 0.0, -press), period / 2.0)]
+            wps += [((0.0, dist, -press), period / 2.0), ((0.0, 0.0, -press), period / 2.0)]
         wps.append(((0.0, 0.0, 0.0), settle))
         steps = [CartesianPath(tuple(wps))]
     else:  # squeeze

@@ -86,6 +86,8 @@ class _Publisher:
             self.f_sum += np.asarray(state.O_F_ext_hat_K, dtype=np.float64)
             self.f_n += 1
             t_ns = self.robot._epoch_ns + ms * 1_000_000
+            if self.robot.on_state is not None:
+                self.robot.on_state(t_ns, state)
             if self.next_ns is None or t_ns >= self.next_ns:
                 self._publish(t_ns, state)
                 base = t_ns if self.next_ns is None else self.next_ns
@@ -106,7 +108,6 @@ class _Publisher:
         self.sink.wrench(t_ns, f[:3].tolist(), f[3:].tolist())
         twist = self.robot._ee_twist(state)
         self.sink.twist(t_ns, twist[:3].tolist(), twist[3:].tolist())
-        self.robot._on_published(t_ns, state)
 
 
 class FrankyRobot:
@@ -137,8 +138,8 @@ class FrankyRobot:
         self._width_read_ns = 0
         self._recoveries = 0
         self._server_version = ""
-        #: called with (t_ns, state) after each published sample; used by WorldAugmentedRobot
-        self.on_sample: Callable[[int, Any], None] | None = None
+        #: called with (t_ns, state) for every robot state read (1 kHz in motion); WorldAugmentedRobot
+        self.on_state: Callable[[int, Any], None] | None = None
 
     # -- protocol -----------------------------------------------------------------------------
 
@@ -306,10 +307,6 @@ class FrankyRobot:
             self._width_read_ns = now
         return self._width_cache
 
-    def _on_published(self, t_ns: int, state: Any) -> None:
-        if self.on_sample is not None:
-            self.on_sample(t_ns, state)
-
     def _recover(self, what: str) -> None:
         try:
             ok = bool(self._robot.recover_from_errors())
@@ -352,26 +349,42 @@ class FrankyRobot:
         elif isinstance(step, Gripper):
             self._hand(what, step.action, pub)
         elif isinstance(step, JointSweep):
-            q0 = np.asarray(self._robot.state.q, dtype=np.float64)
-            wps = []
-            for offset, t in step.waypoints():
-                q = q0.copy()
-                q[step.joint] += offset
-                wps.append(franky.JointWaypoint(q.tolist(), minimum_time=franky.Duration(int(round(t * 1000)))))
-            self._move(what, franky.JointWaypointMotion(wps, relative_dynamics_factor=1.0), pub)
+            def sweep() -> Any:
+                # plan from the desired (commanded) state: the motion generator starts there
+                q0 = np.asarray(self._robot.state.q_d, dtype=np.float64)
+                wps = []
+                for offset, t in step.waypoints():
+                    q = q0.copy()
+                    q[step.joint] += offset
+                    wps.append(franky.JointWaypoint(q.tolist(), minimum_time=franky.Duration(int(round(t * 1000)))))
+                return franky.JointWaypointMotion(wps, relative_dynamics_factor=1.0)
+
+            self._move(what, sweep(), pub, sweep)
         elif isinstance(step, CartesianPath):
-            start = self._robot.state.O_T_EE
-            p0 = np.asarray(start.translation, dtype=np.float64)
-            quat = np.asarray(start.quaternion, dtype=np.float64)
-            wps = [
-                franky.CartesianWaypoint(
-                    franky.Affine((p0 + np.asarray(off)).tolist(), quat),
-                    franky.ReferenceType.Absolute,
-                    minimum_time=franky.Duration(int(round(t * 1000))),
-                )
-                for off, t in step.waypoints
-            ]
-            self._move(what, franky.CartesianWaypointMotion(wps, relative_dynamics_factor=1.0), pub)
+            def path() -> Any:
+                start = self._robot.state.O_T_EE_d
+                p0 = np.asarray(start.translation, dtype=np.float64)
+                quat = np.asarray(start.quaternion, dtype=np.float64)
+                wps = [
+                    franky.CartesianWaypoint(
+                        franky.Affine((p0 + np.asarray(off)).tolist(), quat),
+                        franky.ReferenceType.Absolute,
+                        minimum_time=franky.Duration(int(round(t * 1000))),
+                    )
+                    for off, t in step.waypoints
+                ]
+                return franky.CartesianWaypointMotion(wps, relative_dynamics_factor=1.0)
+
+            p_start = np.asarray(self._robot.state.O_T_EE_d.translation, dtype=np.float64)
+
+            def path_again() -> Any:
+                # a retry starts from where the first try left the arm: back to the start first
+                back = franky.CartesianMotion(franky.Affine(p_start.tolist(), self._quat0), franky.ReferenceType.Absolute,
+                                              relative_dynamics_factor=self.config.relative_dynamics_factor)
+                self._move(what, back, pub)
+                return path()
+
+            self._move(what, path(), pub, path_again)
         elif isinstance(step, Squeeze):
             self._squeeze(what, step, pub)
         else:  # pragma: no cover - plan_procedure only makes the steps above
@@ -397,7 +410,10 @@ class FrankyRobot:
                 f"{gc.width_m * 1000:.0f} ± {gc.tolerance_m * 1000:.0f} mm, driver config 'grasp')"
             )
 
-    def _move(self, what: str, motion: Any, pub: _Publisher) -> None:
+    def _move(self, what: str, motion: Any, pub: _Publisher, make: Callable[[], Any] | None = None) -> None:
+        """Run one franky motion, publishing as it goes. A motion the planner rejects at its
+        start (Ruckig synchronisation, "Motion planner failed") is retried once after the arm
+        settled for 0.2 s, with ``make()`` building a fresh motion (franky motions run once)."""
         robot = self._robot
         if robot.has_errors:
             self._recover(what)
@@ -409,6 +425,12 @@ class FrankyRobot:
                 pub.feed(self._drain())
         except Exception as exc:
             pub.feed(self._drain())
+            if make is not None and "planner failed" in str(exc):
+                if robot.has_errors:
+                    self._recover(what)
+                self._idle(pub, 0.2)
+                self._move(what, make(), pub, None)
+                return
             errors = ""
             try:
                 errors = str(robot.state.last_motion_errors)

@@ -16,7 +16,6 @@ sound exists. :class:`tactilecli.drivers.franky.world.WorldAugmentedRobot` adds 
 from __future__ import annotations
 
 import os
-import threading
 from collections.abc import Iterator
 from types import TracebackType
 from typing import Any

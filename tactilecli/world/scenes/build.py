@@ -103,7 +103,7 @@ def _object(world: ET.Element, equality: ET.Element, index: int, spec: SceneObje
                   size=_f((spec.radius_m * 0.7, 0.004)), pos=_f((0, 0, spec.height_m / 2)),
                   rgba=_f(lid), contype="0", conaffinity="0", mass="0")
     ET.SubElement(equality, "weld", name=f"grasp{index}", body1="hand", body2=name, active="false",
-                  solref="0.004 1")
+                  solref="0.01 1")
     return name
 
 
@@ -143,7 +143,7 @@ def _box(world: ET.Element, equality: ET.Element, index: int, spec: SceneObjectS
                   pos=_f((-hx - 0.012, 0, hz - 0.016)), mass="0.002", rgba="0.2 0.2 0.2 1",
                   contype="0", conaffinity="0")
     ET.SubElement(equality, "weld", name=f"grasp{index}", body1="hand", body2=f"{name}_tray", active="false",
-                  solref="0.004 1")
+                  solref="0.01 1")
 
 
 def build_scene_xml(
@@ -167,7 +167,12 @@ def build_scene_xml(
     for tag in ("default", "asset"):
         section = base.find(tag)
         if section is not None:
-            root.append(copy.deepcopy(section))
+            section = copy.deepcopy(section)
+            if tag == "asset":
+                for mesh in list(section.findall("mesh")):
+                    if mesh.get("name", "").endswith("_coll") and mesh.get("name") != "hand_coll":
+                        section.remove(mesh)
+            root.append(section)
     # Arm links never collide (only the hand and pads do): mesh-mesh collisions dominate the step.
     for default in root.iter("default"):
         if default.get("class") == "collision":
@@ -184,6 +189,13 @@ def build_scene_xml(
                   fovy="58")
     robot = copy.deepcopy(base.find("worldbody"))
     assert robot is not None
+    # Arm-link collision meshes are dropped (they never collide here): their convex hulls
+    # dominate the compile time of a scene.
+    for body in robot.iter("body"):
+        if body.get("name") != "hand":
+            for geom in list(body.findall("geom")):
+                if geom.get("class") == "collision" and geom.get("mesh"):
+                    body.remove(geom)
     for body in robot.iter("body"):
         if body.get("name") == "hand":
             ET.SubElement(body, "site", name="tcp", pos=f"0 0 {TCP_OFFSET}", size="0.005", rgba="1 0 0 0", group="4")

@@ -15,13 +15,15 @@ import mujoco
 import numpy as np
 
 from tactilecli.world.scenes.build import BOX_SIZE, HOME_Q
-from tactilecli.world.scenes.layout import BIN, PLACES, SINK
+from tactilecli.world.scenes.layout import PLACE_OFFSETS, PLACES, SINK
 from tactilecli.world.scenes.sim import CONTROL_HZ, MAX_WIDTH, SceneSim
 
-__all__ = ["Expert", "ExpertConfig", "SIDE_Q", "rot_side", "rot_top"]
+__all__ = ["SIDE_SEEDS", "SIDE_Q", "Expert", "ExpertConfig", "rot_side", "rot_top"]
 
-#: A posture with the hand horizontal, pointing forward (seed for side-grasp IK) (rad).
-SIDE_Q = (0.0, 0.3, 0.0, -2.0, 0.0, 0.75, 0.785)
+#: Postures with the hand horizontal near the table (seeds for side-grasp IK; q1 is turned
+#: towards the goal) (rad).
+SIDE_Q = (0.0, 0.67, 0.36, -2.86, 2.6, 1.31, -2.68)
+SIDE_SEEDS = (SIDE_Q, (0.0, 1.5, -0.94, -2.3, -2.2, 2.2, -1.14), (0.0, 0.5, 0.0, -2.4, 0.0, 4.2, 0.78))
 
 
 def rot_top(phi: float) -> np.ndarray:
@@ -31,11 +33,12 @@ def rot_top(phi: float) -> np.ndarray:
     return np.column_stack([x, np.cross(z, x), z])
 
 
-def rot_side(phi: float) -> np.ndarray:
-    """TCP orientation approaching horizontally along ``phi``, fingers closing tangentially."""
-    z = np.array([np.cos(phi), np.sin(phi), 0.0])
-    y = np.array([-np.sin(phi), np.cos(phi), 0.0])
-    return np.column_stack([np.cross(y, z), y, z])
+def rot_side(phi: float, pitch: float = 0.3) -> np.ndarray:
+    """TCP orientation approaching along ``phi``, ``pitch`` rad below the horizontal, fingers
+    closing tangentially (horizontal)."""
+    z = np.array([np.cos(phi) * np.cos(pitch), np.sin(phi) * np.cos(pitch), -np.sin(pitch)])
+    y = np.array([np.sin(phi), -np.cos(phi), 0.0])
+    return np.column_stack([np.cross(y, z), y, z])  # x up: the hand tilted from "down" about its y axis
 
 
 def rot_about_z(rot: np.ndarray, angle: float) -> np.ndarray:
@@ -107,23 +110,28 @@ class Expert:
             yield self._action()
 
     def solve(self, pos: np.ndarray, rot: np.ndarray) -> np.ndarray:
-        """Best IK solution over a few seeds (current posture, top and side postures turned to the goal)."""
+        """IK at a free-move goal: warm start, then a fixed set of seeds; among the solutions that
+        reach the goal (< 1 mm) the one furthest from the joint limits (so that the Cartesian
+        moves that follow have room), ties broken by closeness to the current posture."""
+        lo, hi = self.sim.jnt_range[:, 0], self.sim.jnt_range[:, 1]
         phi = float(np.arctan2(pos[1], pos[0]))
-        seeds = [self.q]
-        for base in (HOME_Q, SIDE_Q):
-            for roll in (0.0, np.pi / 2, -np.pi / 2):
-                seed = np.asarray(base, dtype=float).copy()
-                seed[0] = phi
-                seed[6] = np.clip(seed[6] + roll, -2.9, 2.9)
-                seeds.append(seed)
-        best, best_err = self.q, np.inf
-        for seed in seeds:
-            q, err = self.sim.solve_ik(pos, rot, seed, scratch=self._scratch, iters=120, rest=seed)
-            if err < best_err - 1e-4:
-                best, best_err = q, err
-            if err < 1e-3:
-                break
-        self.ik_error_m = max(self.ik_error_m, best_err)
+        seeds = [self.q.copy()]
+        for base in (HOME_Q, *SIDE_SEEDS):
+            seed = np.asarray(base, dtype=float).copy()
+            seed[0] = float(np.clip(seed[0] + phi, lo[0], hi[0]))
+            seeds.append(seed)
+        rng = np.random.default_rng(1234)
+        seeds += list(rng.uniform(lo * 0.9, hi * 0.9, size=(16, 7)))
+        best, best_key = self.q, (np.inf, 0.0)
+        for n_tried, seed in enumerate(seeds):
+            if n_tried >= 4 and best_key[0] <= 1e-3 and -best_key[1] > 0.06:
+                break  # a good solution with room to move: no need for the random seeds
+            q, err = self.sim.solve_ik(pos, rot, seed, scratch=self._scratch, iters=150, rest=seed)
+            margin = float(np.min(np.minimum(q - lo, hi - q) / (hi - lo)))
+            key = (max(err, 1e-3), -margin + 0.02 * float(np.linalg.norm(q - self.q)))
+            if key < best_key:
+                best, best_key = q, key
+        self.ik_error_m = max(self.ik_error_m, best_key[0] if best_key[0] > 1e-3 else 0.0)
         return best
 
     def move_joint(self, pos: np.ndarray, rot: np.ndarray, *, duration_s: float | None = None) -> Iterator[np.ndarray]:
@@ -197,7 +205,10 @@ class Expert:
         """Carry the held object ``i`` over ``place`` (a slot or ``recycle``), lower, release, retreat."""
         cfg, spec = self.cfg, self.sim.specs[i]
         region = PLACES[place]
-        cx, cy = region.center
+        # The k-th object into this place stands beside those already there.
+        k = sum(1 for j in range(len(self.sim.specs)) if j != i and region.contains_xy(self.sim.object_pose(j)[0][:2]))
+        dx, dy = PLACE_OFFSETS[min(k, len(PLACE_OFFSETS) - 1)]
+        cx, cy = region.center[0] + dx, region.center[1] + dy
         phi = float(np.arctan2(cy, cx))
         rot = rot_top(phi) if grasp == "top" else rot_side(phi)
         tcp, _ = self._fk(self.q)
@@ -205,6 +216,7 @@ class Expert:
         hold_dz = float(tcp[2] - obj[2])  # TCP height above the object's centre while held
         if place == "recycle":
             bottom_z = region.wall_z + 0.03
+            dy = -np.sign(region.center[1]) * abs(dy)  # the bin is on the right: far is -y
         else:
             bottom_z = region.floor_z + 0.008
         goal = np.array([cx, cy, bottom_z + spec.height_m / 2 + hold_dz])
@@ -212,11 +224,9 @@ class Expert:
         yield from self.move_joint(high, rot)
         yield from self.move(goal, rot, duration_s=1.0)
         yield from self.grip(min(MAX_WIDTH, 2 * spec.radius_m + cfg.open_margin_m))
-        if grasp == "side":
-            yield from self.move(goal - rot[:, 2] * cfg.approach_m, rot, duration_s=0.8)
-            retreat = goal - rot[:, 2] * cfg.approach_m + [0, 0, 0.12]
-        else:
-            retreat = goal + [0, 0, 0.12]
+        # Straight up: the open fingers slide past the object's top (retreating backwards
+        # through a full slot would sweep the hand across the object in front).
+        retreat = goal + [0, 0, 0.06 + (spec.height_m if grasp == "side" else 0.06)]
         yield from self.move(retreat, rot, duration_s=0.8)
 
     def pour(self, i: int) -> Iterator[np.ndarray]:
@@ -261,5 +271,3 @@ class Expert:
     def recycle_after_pour(self, i: int) -> Iterator[np.ndarray]:
         yield from self.place(i, "side", "recycle")
 
-
-_ = BIN

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["BIN", "PLACES", "Region", "SHELF_SLOTS", "SINK", "SPAWN", "region_of"]
+__all__ = ["BIN", "PLACE_OFFSETS", "PLACES", "Region", "SHELF_SLOTS", "SINK", "SPAWN", "region_of"]
 
 
 @dataclass(frozen=True)
@@ -33,20 +33,25 @@ class Region:
 
 #: Shelf slots by content (liquid, granular, solid), floor raised 6 cm above the table.
 SHELF_SLOTS: dict[str, Region] = {
-    "liquid": Region("liquid", (0.30, 0.42), (0.065, 0.07), 0.06, 0.10, (0.95, 0.85, 0.2, 1.0)),
-    "granular": Region("granular", (0.45, 0.42), (0.065, 0.07), 0.06, 0.10, (0.55, 0.3, 0.75, 1.0)),
-    "solid": Region("solid", (0.60, 0.42), (0.065, 0.07), 0.06, 0.10, (0.3, 0.7, 0.35, 1.0)),
+    "liquid": Region("liquid", (0.28, 0.42), (0.07, 0.08), 0.06, 0.10, (0.95, 0.85, 0.2, 1.0)),
+    "granular": Region("granular", (0.44, 0.42), (0.07, 0.08), 0.06, 0.10, (0.55, 0.3, 0.75, 1.0)),
+    "solid": Region("solid", (0.60, 0.42), (0.07, 0.08), 0.06, 0.10, (0.3, 0.7, 0.35, 1.0)),
 }
 #: The recycle bin (walls 14 cm high).
 BIN = Region("recycle", (0.30, -0.45), (0.09, 0.09), 0.0, 0.14, (0.25, 0.4, 0.8, 1.0))
 #: The sink basin a filled container is poured over.
 SINK = Region("sink", (0.58, -0.40), (0.10, 0.10), 0.0, 0.05, (0.6, 0.6, 0.62, 1.0))
 
+#: Where the k-th object put into one place stands, offset from the place's centre (x, y) (m):
+#: a slot holds two objects one behind the other (the far one first, so that the hand, which
+#: is 20 cm wide across its fingers, never sweeps past a placed object), the bin takes more.
+PLACE_OFFSETS: tuple[tuple[float, float], ...] = ((0.0, 0.04), (0.0, -0.04), (0.04, 0.0))
+
 #: Every placement target by name (strategy suffixes).
 PLACES: dict[str, Region] = {**SHELF_SLOTS, "recycle": BIN}
 
 #: Where objects are spawned: x range, y range (m).
-SPAWN = ((0.42, 0.62), (-0.22, 0.22))
+SPAWN = ((0.45, 0.60), (-0.20, 0.20))
 
 
 def region_of(xy: np.ndarray, margin: float = 0.0) -> str:

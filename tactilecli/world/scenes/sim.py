@@ -140,6 +140,12 @@ class SceneSim:
                 self._pad_finger[g] = 1
         self._geom_object = {g: i for i, b in enumerate(self.bodies) for g in range(m.ngeom)
                              if m.geom_bodyid[g] == b or (self.specs[i].shape == "box" and m.geom_bodyid[g] == self.grasp_body[i])}
+        self._geom_obj = np.full(m.ngeom, -1, dtype=np.int64)
+        for g, i in self._geom_object.items():
+            self._geom_obj[g] = i
+        self._geom_pad = np.full(m.ngeom, -1, dtype=np.int64)
+        for g, f in self._pad_finger.items():
+            self._geom_pad[g] = f
         self._hand_geoms = {g for g in range(m.ngeom) if m.geom_bodyid[g] in
                             {self.hand, *(mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, n) for n in ("left_finger", "right_finger"))}}
         self._base_mass = m.body_mass.copy()
@@ -155,6 +161,7 @@ class SceneSim:
         self._prev_env_f = np.zeros(len(self.specs))
         self._slip_count = 0
         self._blocked: set[int] = set()
+        self.unstable = False
         self.t_s = 0.0
         self._renderer: mujoco.Renderer | None = None
         self.reset_arm(HOME_Q, MAX_WIDTH)
@@ -221,6 +228,11 @@ class SceneSim:
             mujoco.mj_step(m, d)
             self.t_s += dt
             self._collect_contacts(events, dt)
+        if not self.unstable and (d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0
+                                  or not np.all(np.isfinite(d.qpos)) or np.abs(d.qvel).max() > 50.0):
+            # MuJoCo resets a diverged state to qpos0; the episode cannot be judged any more.
+            self.unstable = True
+            self.grasp.history.append({"t_s": round(self.t_s, 4), "event": "diverged", "object": -1})
         self._update_grasp()
         self._update_pour()
         return events
@@ -233,36 +245,38 @@ class SceneSim:
         pad_f = np.zeros(n)
         env_f = np.zeros(n)
         slip = np.zeros(n)
-        force = np.zeros(6)
-        for k in range(d.ncon):
-            c = d.contact[k]
-            g1, g2 = int(c.geom1), int(c.geom2)
-            o1, o2 = self._geom_object.get(g1), self._geom_object.get(g2)
-            if o1 is None and o2 is None:
-                continue
-            obj = o1 if o1 is not None else o2
-            other = g2 if o1 is not None else g1
-            mujoco.mj_contactForce(m, d, k, force)
-            fn = abs(float(force[0]))
-            if other in self._pad_finger:
-                pad_f[obj] += fn
-                v1, v2 = np.zeros(6), np.zeros(6)
-                mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_GEOM, g1, v1, 0)
-                mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_GEOM, g2, v2, 0)
-                rel = v1[3:] - v2[3:]
-                normal = c.frame[:3]
-                slip[obj] = max(slip[obj], float(np.linalg.norm(rel - np.dot(rel, normal) * normal)))
-            else:
-                env_f[obj] += fn
-        for i in range(n):
-            rise_pad = pad_f[i] - self._prev_pad_f[i]
-            rise_env = env_f[i] - self._prev_env_f[i]
-            if rise_pad > 0.05:
-                out.append(ContactEvent(self.t_s, rise_pad * dt, slip[i], self.specs[i].material, 0, i, 0))
-            if rise_env > 0.05:
-                out.append(ContactEvent(self.t_s, rise_env * dt, 0.0, self.specs[i].material, -1, i, 1))
+        if d.ncon:
+            con = d.contact
+            g1, g2 = np.asarray(con.geom1), np.asarray(con.geom2)
+            o1, o2 = self._geom_obj[g1], self._geom_obj[g2]
+            hit = (o1 >= 0) | (o2 >= 0)
+            if hit.any():
+                addr = np.asarray(con.efc_address)
+                fn = np.where(addr >= 0, np.abs(d.efc_force[np.maximum(addr, 0)]), 0.0)
+                obj = np.where(o1 >= 0, o1, o2)
+                other = np.where(o1 >= 0, g2, g1)
+                pad = self._geom_pad[other] >= 0
+                sel_pad = hit & pad
+                sel_env = hit & ~pad
+                np.add.at(pad_f, obj[sel_pad], fn[sel_pad])
+                np.add.at(env_f, obj[sel_env], fn[sel_env])
+                for k in np.flatnonzero(sel_pad & (fn > 0.05)):
+                    v1, v2 = np.zeros(6), np.zeros(6)
+                    mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_GEOM, int(g1[k]), v1, 0)
+                    mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_GEOM, int(g2[k]), v2, 0)
+                    rel = v1[3:] - v2[3:]
+                    normal = np.asarray(con.frame[k, :3])
+                    slip[obj[k]] = max(slip[obj[k]], float(np.linalg.norm(rel - np.dot(rel, normal) * normal)))
+        rise_pad = pad_f - self._prev_pad_f
+        rise_env = env_f - self._prev_env_f
+        for i in np.flatnonzero((rise_pad > 0.05) | (rise_env > 0.05) | (slip > 1e-3)):
+            mat = self.specs[i].material
+            if rise_pad[i] > 0.05:
+                out.append(ContactEvent(self.t_s, rise_pad[i] * dt, slip[i], mat, 0, int(i), 0))
+            if rise_env[i] > 0.05:
+                out.append(ContactEvent(self.t_s, rise_env[i] * dt, 0.0, mat, -1, int(i), 1))
             if slip[i] > 1e-3 and pad_f[i] > 0:
-                out.append(ContactEvent(self.t_s, 0.0, slip[i] * pad_f[i], self.specs[i].material, 0, i, -1))
+                out.append(ContactEvent(self.t_s, 0.0, slip[i] * pad_f[i], mat, 0, int(i), -1))
         self._prev_pad_f = pad_f
         self._prev_env_f = env_f
 
@@ -462,17 +476,17 @@ class SceneSim:
             cur_p = dd.site_xpos[self.tcp]
             cur_r = dd.site_xmat[self.tcp].reshape(3, 3)
             e_p = pos - cur_p
-            e_r = 0.5 * sum(np.cross(cur_r[:, k], rot[:, k]) for k in range(3))
+            e_r = 0.5 * np.cross(cur_r.T, rot.T).sum(axis=0)
             err_p = float(np.linalg.norm(e_p)) + 0.05 * float(np.linalg.norm(e_r))
             if err_p < 5e-4:
                 break
             mujoco.mj_jacSite(m, dd, jacp, jacr, self.tcp)
             jac = np.vstack([jacp[:, self._arm_v], jacr[:, self._arm_v]])
             err = np.concatenate([e_p, e_r])
-            lam = 0.05
-            dq = jac.T @ np.linalg.solve(jac @ jac.T + lam**2 * np.eye(6), err)
-            # Pull towards the home posture in the null space.
-            null = np.eye(7) - np.linalg.pinv(jac) @ jac
+            inv = np.linalg.solve(jac @ jac.T + 0.0025 * np.eye(6), np.column_stack([err, jac]))
+            dq = jac.T @ inv[:, 0]
+            # Pull towards the rest posture in the (damped) null space.
+            null = np.eye(7) - jac.T @ inv[:, 1:]
             dq += null @ (0.05 * (rest_q - q))
             q = np.clip(q + np.clip(dq, -0.3, 0.3), self.jnt_range[:, 0] + 1e-3, self.jnt_range[:, 1] - 1e-3)
         return q, err_p

@@ -53,7 +53,7 @@ STRATEGIES: dict[str, tuple[str, ...]] = {
 STRATEGIES["rearrange-coffee"] = STRATEGIES["rearrange"]
 
 #: Largest body diameter the FR3 hand (80 mm stroke) can close on with a 12 mm squeeze margin.
-MAX_GRASP_DIAMETER_M = 0.077
+MAX_GRASP_DIAMETER_M = 0.072
 
 
 @dataclass(frozen=True)
@@ -101,7 +101,7 @@ def expected_strategy(task: str, spec: SceneObjectSpec) -> str:
 
 # ---------------------------------------------------------------------------------------- pools
 
-_SEEN_REARRANGE = ("jar-01", "tin-02", "tub-04", "bottle-01", "bottle-02", "can-02")
+_SEEN_REARRANGE = ("jar-01", "tin-02", "tub-04", "bottle-01", "bottle-02")
 _UNSEEN_REARRANGE_NEW = ("bottle-11", "tub-11", "tub-12")
 _ALL_CONFIGS = (("empty", "empty"), ("solid", "half"), ("solid", "full"), ("granular", "half"),
                 ("granular", "full"), ("liquid", "half"), ("liquid", "full"))
@@ -222,11 +222,15 @@ def sample_objects(task: str, objects: str, rng: np.random.Generator) -> list[tu
         chosen = [chosen[i] for i in order]
     else:
         used: set[str] = set()
+        places: dict[str, int] = {}
         for i in rng.permutation(len(pool)):
             cid = pool[i].object_id.split(":")[0]
-            if cid in used:
+            place = expected_strategy(task, pool[i]).split("_")[-1]
+            # distinct containers; a shelf slot takes at most two objects
+            if cid in used or (place != "recycle" and places.get(place, 0) >= 2):
                 continue
             used.add(cid)
+            places[place] = places.get(place, 0) + 1
             chosen.append(pool[i])
             if len(chosen) == ts.n_objects:
                 break
@@ -237,9 +241,9 @@ def sample_objects(task: str, objects: str, rng: np.random.Generator) -> list[tu
     (x0, x1), (y0, y1) = SPAWN
     if ts.n_objects == 3:
         # Three lanes across the table (left to right), jittered: objects never touch.
-        lanes = np.linspace(y0 + 0.03, y1 - 0.03, 3)
+        lanes = np.linspace(y0, y1, 3)
         for spec, y in zip(chosen, lanes):
-            xy = np.array([rng.uniform(x0, x1), y + rng.uniform(-0.03, 0.03)])
+            xy = np.array([rng.uniform(x0, x1), y + rng.uniform(-0.015, 0.015)])
             placed.append((spec, np.array([xy[0], xy[1], spec.height_m / 2 + 0.001]), float(rng.uniform(-np.pi, np.pi))))
     else:
         spec = chosen[0]
@@ -384,6 +388,11 @@ def check_episode(task: str, sim: SceneSim, initial: Sequence[np.ndarray]) -> Ep
     """Judge the episode from the simulation state (and the grasp model's event history)."""
     task_spec(task)
     per: list[dict[str, object]] = []
+    if sim.unstable:
+        per = [{"object_id": s.object_id, "expected_strategy": expected_strategy(task, s), "executed_strategy": "none",
+                "decision": False, "success": False, "reason": "simulation diverged (unstable contact)"}
+               for s in sim.specs]
+        return EpisodeResult(False, False, per)
     for i in range(len(sim.specs)):
         if task in ("rearrange", "rearrange-coffee"):
             per.append(_rearrange_object(task, sim, i, initial[i]))

@@ -1,0 +1,210 @@
+"""``tactilecli train-rep | evaluate | decode | embed | experiment``: the representation commands."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+from contextlib import ExitStack, contextmanager
+from enum import Enum
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from tactilecli.cli._common import cli_command, console, emit_json, progress_bar
+
+__all__ = ["register"]
+
+
+class Preset(str, Enum):
+    cpu = "cpu"
+    paper = "paper"
+    tiny = "tiny"
+
+
+class Split(str, Enum):
+    seen = "seen"
+    unseen = "unseen"
+    train = "train"
+
+
+class Suite(str, Enum):
+    full = "full"
+    modality = "modality"
+    selection = "selection"
+    ce = "ce"
+    vocab = "vocab"
+
+
+@contextmanager
+def _bar(name: str, quiet: bool) -> Iterator[Callable[[int, int | None, str], None]]:
+    """A ProgressFn drawn as a Rich bar, opened at the first report (so its total is known)."""
+    with ExitStack() as stack:
+        state: dict[str, Any] = {"advance": None, "done": 0}
+
+        def cb(done: int, total: int | None, status: str) -> None:
+            if state["advance"] is None:
+                state["advance"] = stack.enter_context(progress_bar(name, total, disable=quiet))
+                state["done"] = 0
+            state["advance"](max(0, done - state["done"]), status=status)
+            state["done"] = max(state["done"], done)
+
+        yield cb
+
+
+def _acc_line(acc: dict[str, Any]) -> str:
+    return "  ".join(f"{k} {v:.3f}" if isinstance(v, float) else f"{k} n/a" for k, v in acc.items())
+
+
+DatasetArg = Annotated[Path, typer.Argument(metavar="DATASET", help="Dataset folder written by `tactilecli ingest`.",
+                                            show_default=False)]
+RunArg = Annotated[Path, typer.Argument(metavar="RUN", help="Run folder written by `tactilecli train-rep`.",
+                                        show_default=False)]
+JsonOpt = Annotated[bool, typer.Option("--json", help="Print the result as one JSON document on stdout.")]
+
+
+@cli_command
+def train_rep_cmd(
+    dataset: DatasetArg,
+    out: Annotated[Path, typer.Option("--out", "-o", help="Run folder (config.json, model.safetensors, metrics.json).")],
+    preset: Annotated[Preset, typer.Option("--preset", help="cpu: small benchmark on a CPU; paper: the paper's model (GPU).")] = Preset.cpu,
+    seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the split, initialisation and augmentation.")] = 0,
+    epochs: Annotated[int | None, typer.Option("--epochs", min=1, help="Override the preset's epochs.")] = None,
+    batch_size: Annotated[int | None, typer.Option("--batch-size", min=2, help="Trials per batch (override).")] = None,
+    lr: Annotated[float | None, typer.Option("--lr", min=0.0, help="Adam learning rate (override).")] = None,
+    modalities: Annotated[str | None, typer.Option("--modalities", help="Comma list of vibro,force,velocity.")] = None,
+    selection: Annotated[str | None, typer.Option("--selection", help="topk | mean_all | attention_all | random_per_ep | mean_per_ep.")] = None,
+    head: Annotated[str | None, typer.Option("--head", help="triplet (text-aligned) | ce (cross-entropy baseline).")] = None,
+    threads: Annotated[int | None, typer.Option("--threads", min=1, help="torch threads (default: the cores).")] = None,
+    resume: Annotated[bool, typer.Option("--resume", help="Continue an interrupted run in --out.")] = False,
+    json_out: JsonOpt = False,
+) -> None:
+    """Train the token-learner model on the dataset's train split (80/20 stratified validation)."""
+    from tactilecli.train import train_rep
+
+    overrides: dict[str, Any] = {}
+    for key, value in (("epochs", epochs), ("batch_size", batch_size), ("lr", lr), ("threads", threads),
+                       ("model.selection", selection), ("model.head", head)):
+        if value is not None:
+            overrides[key] = value
+    if modalities is not None:
+        overrides["model.modalities"] = [m.strip() for m in modalities.split(",") if m.strip()]
+    with _bar("train-rep", json_out) as cb:
+        result = train_rep(dataset, out, preset=preset.value, seed=seed, overrides=overrides, resume=resume, on_progress=cb)
+    last = result["epochs"][-1] if result["epochs"] else None
+    if json_out:
+        emit_json({"run": result["run"], "epochs": len(result["epochs"]), "last": last})
+        return
+    if last is not None:
+        console.print(f"epoch {last['epoch']}: loss {last['loss']:.4f}  val {_acc_line(last['val_accuracy'])}")
+    console.print(f"run: [bold]{result['run']}[/]")
+
+
+@cli_command
+def evaluate_cmd(
+    run: RunArg,
+    dataset: DatasetArg,
+    split: Annotated[Split, typer.Option("--split", help="Which trials to score.")] = Split.seen,
+    json_out: JsonOpt = False,
+) -> None:
+    """Per-axis accuracy, majority baseline and confusion matrices (writes RUN/eval/<split>.json)."""
+    from tactilecli.evaluate import evaluate
+
+    with progress_bar("evaluate", 1, disable=json_out) as advance:
+        doc = evaluate(run, dataset, split=split.value)
+        advance(1)
+    if json_out:
+        emit_json({k: v for k, v in doc.items() if k != "trials"})
+        return
+    console.print(f"{split.value}: {doc['n_trials']} trials")
+    console.print(f"accuracy  {_acc_line(doc['accuracy'])}")
+    console.print(f"majority  {_acc_line(doc['majority_baseline'])}")
+
+
+@cli_command
+def decode_cmd(
+    run: RunArg,
+    dataset: DatasetArg,
+    split: Annotated[Split, typer.Option("--split", help="Which trials to decode.")] = Split.seen,
+    vocab: Annotated[str, typer.Option("--vocab", help="training | paraphrases | strict | a YAML vocabulary FILE.")] = "training",
+    stream: Annotated[bool, typer.Option("--stream", help="Causal top-K buffer decoded every --every seconds and at the end.")] = False,
+    every: Annotated[float, typer.Option("--every", help="Streaming decode interval in seconds.")] = 15.0,
+    eps: Annotated[str | None, typer.Option("--eps", help="Decode from these EPs only (comma list), no retraining.")] = None,
+    json_out: JsonOpt = False,
+) -> None:
+    """Properties per trial with the winning prompt and its cosine margin (RUN/decode/, RUN/stream/)."""
+    from tactilecli.evaluate import decode
+
+    ep_list = [e.strip() for e in eps.split(",") if e.strip()] if eps is not None else None
+    with progress_bar("decode", 1, disable=json_out) as advance:
+        doc = decode(run, dataset, split=split.value, vocab=vocab, stream=stream, every_s=every, eps=ep_list)
+        advance(1)
+    if json_out:
+        emit_json(doc)
+        return
+    if stream:
+        for p in doc["points"]:
+            m = p["accuracy"]["mean"]
+            console.print(f"t {p['t_s']:7.1f} s  fraction {p['fraction']:.2f}  mean accuracy {m:.3f}" if m is not None
+                          else f"t {p['t_s']:7.1f} s  n/a")
+        return
+    console.print(f"{doc['vocab']} on {split.value}: {doc['n_trials']} trials")
+    console.print(f"accuracy  {_acc_line(doc['accuracy'])}")
+    for t in doc["trials"][:10]:
+        cells = [f"{a}={t[a]['pred']}{'' if t[a]['pred'] == t[a]['true'] else '(!' + t[a]['true'] + ')'}" for a in
+                 ("content", "fill", "material", "rigidity")]
+        console.print(f"  {t['trial_id']}: " + " ".join(cells))
+    if len(doc["trials"]) > 10:
+        console.print(f"  ... {len(doc['trials']) - 10} more (use --json)")
+
+
+@cli_command
+def embed_cmd(
+    run: RunArg,
+    dataset: DatasetArg,
+    split: Annotated[Split, typer.Option("--split", help="Which trials to embed.")] = Split.seen,
+    out: Annotated[Path | None, typer.Option("--out", "-o", help="Parquet file (default RUN/embed/<split>.parquet).")] = None,
+    json_out: JsonOpt = False,
+) -> None:
+    """Object embeddings, labels and selected tokens (window, modality, EP, score) as Parquet."""
+    from tactilecli.evaluate import embed
+
+    with progress_bar("embed", 1, disable=json_out) as advance:
+        path = embed(run, dataset, split=split.value, out=out)
+        advance(1)
+    if json_out:
+        emit_json({"path": str(path)})
+        return
+    console.print(f"embeddings: [bold]{path}[/]")
+
+
+@cli_command
+def experiment_cmd(
+    suite: Annotated[Suite, typer.Argument(metavar="SUITE", help="full | modality | selection | ce | vocab.", show_default=False)],
+    dataset: DatasetArg,
+    out: Annotated[Path, typer.Option("--out", "-o", help="Experiment folder (experiment.json, table.md, runs/).")],
+    seeds: Annotated[str, typer.Option("--seeds", help="Seeds, e.g. 0-7 or 0,3.")] = "0-7",
+    preset: Annotated[Preset, typer.Option("--preset", help="Training preset of every run.")] = Preset.cpu,
+    epochs: Annotated[int | None, typer.Option("--epochs", min=1, help="Override the preset's epochs.")] = None,
+    jobs: Annotated[int, typer.Option("--jobs", "-j", min=1, help="Runs trained in parallel (threads split between them).")] = 1,
+    json_out: JsonOpt = False,
+) -> None:
+    """One of the paper's experiments over several seeds: per-seed metrics and a mean ± std table."""
+    from tactilecli.evaluate import run_experiment
+
+    overrides = {"epochs": epochs} if epochs is not None else None
+    with _bar(f"experiment {suite.value}", json_out) as cb:
+        doc = run_experiment(suite.value, dataset, out, seeds=seeds, preset=preset.value, jobs=jobs, on_progress=cb,
+                             overrides=overrides)
+    if json_out:
+        emit_json(doc)
+        return
+    console.print((Path(out) / "table.md").read_text())
+    console.print(f"experiment: [bold]{out}[/]")
+
+
+def register(app: typer.Typer, groups: dict[str, typer.Typer]) -> None:
+    app.command("train-rep")(train_rep_cmd)
+    app.command("evaluate")(evaluate_cmd)
+    app.command("decode")(decode_cmd)
+    app.command("embed")(embed_cmd)
+    app.command("experiment")(experiment_cmd)

@@ -1,0 +1,168 @@
+"""``tactilecli capture`` and ``tactilecli world catalogue|benchmark|listen``."""
+
+from __future__ import annotations
+
+import wave
+from pathlib import Path
+from typing import Annotated
+
+import numpy as np
+import typer
+
+from tactilecli.cli._common import cli_command, console, emit_json, progress_bar
+from tactilecli.errors import ConfigError, RecordingError
+
+__all__ = ["register"]
+
+
+def capture_cmd(
+    out: Annotated[Path, typer.Option("--out", help="Recording to write (.mcap).", dir_okay=False)],
+    driver: Annotated[str, typer.Option("--driver", help="sim | franky")] = "sim",
+    obj: Annotated[str | None, typer.Option("--object", help="Catalogue name (jar-01, jar-01:liquid-half) or "
+                                            "key=value SPEC (radius=0.04,height=0.12,material=glass,...).")] = None,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the EP randomisation and the world.")] = 0,
+    eps: Annotated[str | None, typer.Option("--eps", help="Comma list of EPs (default: all six).")] = None,
+    preset: Annotated[str, typer.Option("--preset", help="Transit timing: paper (~223 s) | small (~50 s).")] = "paper",
+    robot: Annotated[str | None, typer.Option("--robot", help="Robot address (franky).")] = None,
+    mic: Annotated[str | None, typer.Option("--mic", help="Microphone device SPEC (franky).")] = None,
+    driver_config: Annotated[Path | None, typer.Option("--driver-config", exists=True, dir_okay=False,
+                                                       help="Driver configuration (JSON/YAML).")] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
+) -> None:
+    """Run one exploration (the six EPs with transits) and write it as an MCAP recording."""
+    from tactilecli.drivers.registry import load_driver_config
+    from tactilecli.drivers.schedule import PRESETS, make_schedule
+    from tactilecli.drivers.trials import capture_trial
+    from tactilecli.world.objects import parse_spec
+
+    if preset not in PRESETS:
+        raise ConfigError(f"--preset {preset!r}: expected one of {', '.join(PRESETS)}")
+    if out.suffix != ".mcap":
+        raise ConfigError(f"--out {out}: expected a .mcap file name")
+    if not out.parent.exists():
+        raise ConfigError(f"--out {out}: folder {out.parent} does not exist")
+    spec = parse_spec(obj) if obj is not None else None
+    config = load_driver_config(driver_config)
+    schedule = make_schedule(seed, eps=eps, options=preset)
+    console.print(f"capturing {spec.object_id if spec else '(no object)'} with --driver {driver}: "
+                  f"{len(schedule)} procedures, {schedule.duration_s:.1f} s")
+    with progress_bar("capture", schedule.duration_s, disable=as_json) as advance:
+        last = [0]
+
+        def observe(topic: str, t_ns: int, payload: object) -> None:
+            if topic == "/tactile/ep_event" and isinstance(payload, dict) and payload.get("kind") == "end":
+                advance(0, status=str(payload.get("ep")))
+
+        path = capture_trial(spec, out, seed=seed, driver=driver, eps=eps, preset=preset,  # type: ignore[arg-type]
+                             robot_host=robot, mic=mic, config=config, observers=(observe,))
+        advance(schedule.duration_s - last[0])
+    result = {"path": str(path), "driver": driver, "object": spec.to_dict() if spec else None, "seed": seed,
+              "eps": list(schedule.eps), "duration_s": round(schedule.duration_s, 3),
+              "bytes": path.stat().st_size}
+    if as_json:
+        emit_json(result)
+    else:
+        console.print(f"wrote {path} ({result['bytes'] / 1e6:.1f} MB, {result['duration_s']} s)")
+
+
+def catalogue_cmd(as_json: Annotated[bool, typer.Option("--json", help="Print as JSON.")] = False) -> None:
+    """List the object pools: training containers and their configurations, Seen and Unseen sets."""
+    from tactilecli.world.catalogue import axis_distribution, containers, plan_trials
+
+    plans = plan_trials("paper")
+    rows: dict[str, dict[str, object]] = {}
+    for p in plans:
+        key = f"{p.obj.object_id}:{p.obj.content}-{p.obj.fill}"
+        r = rows.setdefault(key, {"name": key, "object_id": p.obj.object_id, "content": p.obj.content,
+                                  "fill": p.obj.fill, "material": p.obj.material, "rigidity": p.obj.rigidity,
+                                  "substance": p.obj.substance, "content_substance": p.obj.content_substance,
+                                  "radius_m": p.obj.radius_m, "height_m": p.obj.height_m,
+                                  "total_mass_kg": round(p.obj.total_mass_kg, 4),
+                                  "trials": {"train": 0, "seen": 0, "unseen": 0}})
+        r["trials"][p.split] += 1  # type: ignore[index]
+    doc = {"containers": {cid: c.to_dict() for cid, c in containers().items()}, "objects": list(rows.values()),
+           "distribution": axis_distribution(plans)}
+    if as_json:
+        emit_json(doc)
+        return
+    from rich.table import Table
+
+    table = Table(title="tactilecli world catalogue (preset paper)")
+    for col in ("name", "material", "rigidity", "substance", "contents", "R mm", "H mm", "mass g", "train",
+                "seen", "unseen"):
+        table.add_column(col)
+    for r in rows.values():
+        t = r["trials"]
+        table.add_row(str(r["name"]), str(r["material"]), str(r["rigidity"]), str(r["substance"]),
+                      str(r["content_substance"]), f"{float(r['radius_m']) * 1e3:.0f}",  # type: ignore[arg-type]
+                      f"{float(r['height_m']) * 1e3:.0f}", f"{float(r['total_mass_kg']) * 1e3:.0f}",  # type: ignore[arg-type]
+                      str(t["train"]), str(t["seen"]), str(t["unseen"]))  # type: ignore[index]
+    console.print(table)
+
+
+def benchmark_cmd(
+    out: Annotated[Path, typer.Option("--out", help="Benchmark folder to write.", file_okay=False)],
+    preset: Annotated[str, typer.Option("--preset", help="small (100 trials of ~50 s) | paper (190 of ~223 s)")]
+    = "small",
+    jobs: Annotated[int, typer.Option("--jobs", help="Parallel processes.")] = 1,
+    seed: Annotated[int, typer.Option("--seed", help="Benchmark seed.")] = 0,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
+) -> None:
+    """Build the paper-shaped benchmark (train / seen / unseen recordings and benchmark.json)."""
+    from tactilecli.world.benchmark import build_benchmark
+    from tactilecli.world.catalogue import plan_trials
+
+    if preset not in ("small", "paper"):
+        raise ConfigError(f"--preset {preset!r}: expected 'small' or 'paper'")
+    total = len(plan_trials(preset, seed))
+    with progress_bar(f"benchmark ({preset})", total, disable=as_json) as advance:
+        state = {"done": 0}
+
+        def on_progress(done: int, _total: int | None, status: str) -> None:
+            advance(done - state["done"], status=status)
+            state["done"] = done
+
+        manifest = build_benchmark(out, preset=preset, jobs=jobs, seed=seed, on_progress=on_progress)
+    if as_json:
+        import json
+
+        emit_json({"manifest": str(manifest), **json.loads(manifest.read_text())})
+    else:
+        console.print(f"wrote {manifest} ({total} trials)")
+
+
+def listen_cmd(
+    path: Annotated[Path, typer.Argument(help="Recording (.mcap, rosbag).", exists=True)],
+    out: Annotated[Path, typer.Option("--out", help="WAV file to write.", dir_okay=False)],
+    as_json: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
+) -> None:
+    """Write the microphone channels of a recording as a WAV file (16-bit, one channel per mic)."""
+    from tactilecli.recording import read_recording
+
+    rec = read_recording(path)
+    if rec.audio is None or rec.audio.samples.size == 0:
+        raise RecordingError(f"{path}: no audio messages; expected /tactile/audio (see `tactilecli inspect`)")
+    a = rec.audio
+    samples = np.ascontiguousarray(a.samples.astype("<i2"))
+    try:
+        with wave.open(str(out), "wb") as w:
+            w.setnchannels(int(a.channels))
+            w.setsampwidth(2)
+            w.setframerate(int(a.sample_rate))
+            w.writeframes(samples.tobytes())
+    except OSError as exc:
+        raise ConfigError(f"--out {out}: cannot write ({exc.strerror})") from exc
+    result = {"path": str(out), "channels": int(a.channels), "sample_rate": int(a.sample_rate),
+              "duration_s": round(samples.shape[0] / a.sample_rate, 3)}
+    if as_json:
+        emit_json(result)
+    else:
+        console.print(f"wrote {out} ({result['channels']} ch, {result['duration_s']} s)")
+
+
+def register(app: typer.Typer, groups: dict[str, typer.Typer]) -> None:
+    app.command("capture")(cli_command(capture_cmd))
+    world = groups["world"]
+    world.command("catalogue")(cli_command(catalogue_cmd))
+    world.command("benchmark")(cli_command(benchmark_cmd))
+    world.command("listen")(cli_command(listen_cmd))

@@ -1,0 +1,103 @@
+"""Build the paper-shaped benchmark as recordings: DIR/<split>/<trial_id>.mcap + DIR/benchmark.json.
+
+Each trial goes through the same capture session and simulated driver as ``tactilecli capture``
+(imported lazily from :mod:`tactilecli.drivers`: the world room itself never depends on the
+drivers; only this entry point wires the two together). Trials run in parallel processes; each
+is written as ``<trial_id>.mcap.partial`` and renamed when complete, so an interrupted build
+resumes where it stopped (a finished file is deterministic and is kept).
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing
+import os
+from collections.abc import Callable
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from pathlib import Path
+
+from tactilecli.errors import ConfigError
+from tactilecli.world.catalogue import TrialPlan, plan_trials
+
+__all__ = ["BENCHMARK_FORMAT", "build_benchmark", "preset_summary"]
+
+BENCHMARK_FORMAT = "tactilecli-benchmark"
+ProgressFn = Callable[[int, "int | None", str], None]
+
+
+def _one(plan: TrialPlan, path: str, preset: str) -> str:
+    from tactilecli.drivers.trials import capture_plan
+
+    final = Path(path)
+    partial = final.with_name(final.name + ".partial")
+    capture_plan(plan, partial, preset=preset)
+    os.replace(partial, final)
+    return plan.trial_id
+
+
+def preset_summary(preset: str) -> dict[str, object]:
+    """Trials per split and the expected recording length of a preset."""
+    from tactilecli.drivers.schedule import make_schedule
+
+    plans = plan_trials(preset)
+    counts: dict[str, int] = {}
+    for p in plans:
+        counts[p.split] = counts.get(p.split, 0) + 1
+    durations = [make_schedule(p.seed, options=preset).duration_s for p in plans]
+    return {"preset": preset, "trials": counts, "n_trials": len(plans),
+            "mean_trial_s": round(sum(durations) / len(durations), 1), "total_s": round(sum(durations), 1)}
+
+
+def build_benchmark(out: str | Path, *, preset: str = "small", jobs: int = 1, seed: int = 0,
+                    on_progress: ProgressFn | None = None) -> Path:
+    """Write every trial of ``preset`` under ``out`` and the manifest ``out/benchmark.json``."""
+    if jobs < 1:
+        raise ConfigError(f"--jobs {jobs}: expected >= 1")
+    plans = plan_trials(preset, seed)
+    root = Path(out)
+    try:
+        for split in ("train", "seen", "unseen"):
+            (root / split).mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"--out {root}: cannot create folder ({exc.strerror})") from exc
+    todo = [(p, root / p.split / f"{p.trial_id}.mcap") for p in plans]
+    pending = [(p, f) for p, f in todo if not f.exists()]
+    done = len(todo) - len(pending)
+    total = len(todo)
+    if on_progress:
+        on_progress(done, total, f"{done} already built" if done else "")
+    if pending:
+        if jobs == 1:
+            for p, f in pending:
+                _one(p, str(f), preset)
+                done += 1
+                if on_progress:
+                    on_progress(done, total, p.trial_id)
+        else:
+            ctx = multiprocessing.get_context("fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn")
+            with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
+                futures = {pool.submit(_one, p, str(f), preset) for p, f in pending}
+                try:
+                    while futures:
+                        finished, futures = wait(futures, return_when=FIRST_COMPLETED)
+                        for fut in finished:
+                            tid = fut.result()
+                            done += 1
+                            if on_progress:
+                                on_progress(done, total, tid)
+                except BaseException:
+                    for fut in futures:
+                        fut.cancel()
+                    raise
+    manifest = {
+        "format": BENCHMARK_FORMAT, "version": 1, "preset": preset, "seed": seed,
+        "splits": {split: [f"{p.split}/{p.trial_id}.mcap" for p in plans if p.split == split]
+                   for split in ("train", "seen", "unseen")},
+        "n_trials": total,
+    }
+    tmp = root / "benchmark.json.partial"
+    tmp.write_text(json.dumps(manifest, indent=2) + "\n")
+    os.replace(tmp, root / "benchmark.json")
+    return root / "benchmark.json"
+
+

@@ -1,0 +1,143 @@
+"""The token learner: hard top-K forward, soft straight-through backward, and the no-grad path."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from tactilecli.models import ModelConfig, TactileRepModel
+from tactilecli.models import selection as sel
+
+TINY = dict(cnn_widths=(4, 8), d_token=16, d_hidden=16, d_obj=16, mlp_hidden=16, k=5, norm="group")
+
+
+def _batch(b: int = 3, t: int = 7, n_mics: int = 2, seed: int = 0) -> dict[str, torch.Tensor]:
+    g = torch.Generator().manual_seed(seed)
+    lengths = [t - i for i in range(b)]
+    n = sum(lengths)
+    valid = torch.zeros(b, t, dtype=torch.bool)
+    ep = torch.full((b, t), -1, dtype=torch.long)
+    for i, n_i in enumerate(lengths):
+        valid[i, :n_i] = True
+        ep[i, :n_i] = torch.arange(n_i) % 6
+    return {
+        "mel": torch.randn(n, n_mics, 64, 69, generator=g),
+        "wrench": torch.randn(n, 50, 6, generator=g),
+        "velocity": torch.randn(n, 50, 3, generator=g),
+        "win_trial": torch.repeat_interleave(torch.arange(b), torch.tensor(lengths)),
+        "win_pos": torch.cat([torch.arange(n_i) for n_i in lengths]),
+        "window_valid": valid,
+        "ep": ep,
+        "end_s": torch.zeros(b, t),
+        "labels": torch.zeros(b, 4, dtype=torch.long),
+    }
+
+
+def test_unselected_scores_receive_gradient() -> None:
+    torch.manual_seed(0)
+    scores = torch.randn(2, 10, requires_grad=True)
+    h = torch.randn(2, 10, 4)
+    valid = torch.ones(2, 10, dtype=torch.bool)
+    tl = sel.TopK(4, k=3)
+    idx, ok = sel.topk_indices(scores, valid, 3)
+    feat = tl.select(h, scores, valid, idx, ok)
+    (feat * torch.randn_like(feat)).sum().backward()
+    grad = scores.grad
+    assert grad is not None
+    unselected = torch.ones(2, 10, dtype=torch.bool)
+    unselected.scatter_(1, idx, False)
+    assert (grad[unselected].abs() > 0).all(), "every unselected token's score must get a gradient"
+
+
+def test_forward_mask_is_exactly_hard_and_sums_to_k() -> None:
+    scores = torch.tensor([[0.1, 3.0, -1.0, 2.0, 0.5]], requires_grad=True)
+    valid = torch.ones(1, 5, dtype=torch.bool)
+    idx, ok = sel.topk_indices(scores, valid, 3)
+    assert idx.tolist() == [[1, 3, 4]]  # decreasing score
+    m = sel.straight_through_mask(scores, valid, idx, 3)
+    assert torch.equal(m.detach(), torch.ones(1, 3))
+    soft = 3 * torch.softmax(scores, 1)
+    assert float(soft.sum()) == pytest.approx(3.0)
+
+
+def test_fewer_tokens_than_k_and_invalid_tokens_never_selected() -> None:
+    scores = torch.tensor([[5.0, 4.0, 3.0, 2.0]])
+    valid = torch.tensor([[False, True, True, False]])
+    idx, ok = sel.topk_indices(scores, valid, 6)
+    assert idx.shape == (1, 6)
+    assert idx[0, :2].tolist() == [1, 2]
+    assert ok.tolist() == [[True, True, False, False, False, False]]
+
+
+def test_model_topk_selects_from_valid_windows_only() -> None:
+    model = TactileRepModel(ModelConfig(**TINY)).eval()
+    batch = _batch()
+    with torch.no_grad():
+        out = model(batch)
+    assert out.embedding.shape == (3, 16)
+    torch.testing.assert_close(out.embedding.norm(dim=1), torch.ones(3))
+    t = batch["window_valid"].shape[1]
+    for i in range(3):
+        pos = out.idx[i] % t
+        assert batch["window_valid"][i, pos].all()
+        sc = out.scores[i, out.idx[i]]
+        assert (sc[:-1] >= sc[1:]).all()
+
+
+def test_nograd_path_matches_full_path_and_trains_encoder_through_selected() -> None:
+    torch.manual_seed(0)
+    full = TactileRepModel(ModelConfig(**TINY, nograd_unselected=False)).train()
+    fast = TactileRepModel(ModelConfig(**TINY, nograd_unselected=True)).train()
+    fast.load_state_dict(full.state_dict())
+    batch = _batch()
+    a, b = full(batch), fast(batch)
+    torch.testing.assert_close(a.embedding, b.embedding, rtol=1e-4, atol=1e-5)
+    assert torch.equal(a.idx, b.idx)
+    target = torch.randn_like(a.embedding)
+    (a.embedding * target).sum().backward()
+    (b.embedding * target).sum().backward()
+    ga = dict(full.named_parameters())
+    for name, p in fast.named_parameters():
+        if name.startswith(("fuse", "topk", "project")):
+            # the scorer and the projections see every token in both paths
+            torch.testing.assert_close(p.grad, ga[name].grad, rtol=1e-3, atol=1e-5)
+        if name.startswith("encoders.vibro"):
+            assert p.grad is not None and p.grad.abs().sum() > 0, name
+
+
+def test_batchnorm_with_nograd_is_refused() -> None:
+    from tactilecli.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="nograd_unselected needs a per-sample norm"):
+        ModelConfig(norm="batch", nograd_unselected=True)
+
+
+@pytest.mark.parametrize("selection", ["mean_all", "attention_all", "random_per_ep", "mean_per_ep", "topk"])
+@pytest.mark.parametrize("modalities", [("vibro",), ("vibro", "force"), ("vibro", "force", "velocity")])
+def test_every_variant_embeds_and_backpropagates(selection: str, modalities: tuple[str, ...]) -> None:
+    model = TactileRepModel(ModelConfig(**{**TINY, "selection": selection, "modalities": modalities})).train()
+    out = model(_batch(), generator=torch.Generator().manual_seed(1))
+    assert out.embedding.shape == (3, 16)
+    out.embedding.sum().backward()
+    assert any(p.grad is not None and p.grad.abs().sum() > 0 for p in model.encoders["vibro"].parameters())
+
+
+def test_ce_head_gives_logits_per_axis() -> None:
+    model = TactileRepModel(ModelConfig(**TINY, head="ce")).eval()
+    out = model(_batch())
+    assert {k: v.shape for k, v in out.logits.items()} == {
+        "content": (3, 4), "fill": (3, 3), "material": (3, 3), "rigidity": (3, 2)}
+
+
+def test_mean_per_ep_and_random_per_ep_respect_eps() -> None:
+    h = torch.arange(12, dtype=torch.float32).view(1, 12, 1)
+    ep = torch.tensor([[0, 0, 1, 1, 1, 2, -1, 3, 4, 5, 5, 5]])
+    valid = torch.ones(1, 12, dtype=torch.bool)
+    m = sel.mean_per_ep(h, valid, ep).view(6)
+    assert m.tolist() == [0.5, 3.0, 5.0, 7.0, 8.0, 10.0]
+    r = sel.random_per_ep(h, valid, ep, 2, torch.Generator().manual_seed(0)).view(6, 2)
+    members = {0: {0, 1}, 1: {2, 3, 4}, 2: {5}, 3: {7}, 4: {8}, 5: {9, 10, 11}}
+    for e, allowed in members.items():
+        picked = [int(v) for v in r[e] if v != 0 or 0 in allowed]
+        assert set(picked) <= allowed | {0}
+    assert r[2, 1] == 0  # EP 2 has one token: the second slot stays empty

@@ -1,0 +1,90 @@
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from tactilecli.errors import DatasetError
+from tactilecli.policy.data import DemoSampler, open_demos, split_segments
+
+
+def test_open_and_sample(demoset: Path) -> None:
+    d = open_demos(demoset)
+    assert d.image_size == (48, 48) and d.n_mics == 2
+    s = DemoSampler(d, np.arange(len(d.segments)), 16)
+    assert len(s) == int(d.segments["n_steps"].sum())
+    last = int(d.segments["n_steps"].iloc[0]) - 1  # final step of segment 0
+    raw = s.gather(np.array([last, 0]))
+    assert raw["action"].shape == (2, 16, 8) and raw["ext"].shape == (2, 48, 48, 3)
+    assert raw["action_is_pad"][0, 0] == False and raw["action_is_pad"][0, 1:].all()  # noqa: E712
+    np.testing.assert_array_equal(raw["action"][0, 1:], np.repeat(raw["action"][0, :1], 15, 0))  # padded with the last action
+    assert not raw["action_is_pad"][1].any()
+    np.testing.assert_array_equal(raw["ext"][1], d.ext[0])
+
+
+def test_split_is_by_episode(demoset: Path) -> None:
+    d = open_demos(demoset)
+    train, val = split_segments(d, 0.2, seed=0)
+    eps_t = set(d.segments.loc[train, "episode_id"])
+    eps_v = set(d.segments.loc[val, "episode_id"])
+    assert eps_t and eps_v and not eps_t & eps_v
+    assert len(train) + len(val) == len(d.segments)
+    assert np.array_equal(split_segments(d, 0.2, seed=0)[1], val)
+
+
+def _copy(demoset: Path, tmp_path: Path) -> Path:
+    dst = tmp_path / "d"
+    shutil.copytree(demoset, dst)
+    return dst
+
+
+def test_missing_folder_and_manifest(tmp_path: Path, demoset: Path) -> None:
+    with pytest.raises(DatasetError, match="not a folder"):
+        open_demos(tmp_path / "nope")
+    d = _copy(demoset, tmp_path)
+    (d / "manifest.json").unlink()
+    with pytest.raises(DatasetError, match="manifest.json: missing"):
+        open_demos(d)
+
+
+def test_wrong_format(tmp_path: Path, demoset: Path) -> None:
+    d = _copy(demoset, tmp_path)
+    (d / "manifest.json").write_text(json.dumps({"format": "tactilecli-dataset"}))
+    with pytest.raises(DatasetError, match="format 'tactilecli-dataset': expected 'tactilecli-demos'"):
+        open_demos(d)
+    (d / "manifest.json").write_text("{not json")
+    with pytest.raises(DatasetError, match="invalid JSON"):
+        open_demos(d)
+
+
+def test_missing_column_and_bad_ranges(tmp_path: Path, demoset: Path) -> None:
+    d = _copy(demoset, tmp_path)
+    seg = pd.read_parquet(d / "segments.parquet")
+    seg.drop(columns=["object_x"]).to_parquet(d / "segments.parquet")
+    with pytest.raises(DatasetError, match=r"missing columns \['object_x'\]"):
+        open_demos(d)
+    seg.loc[0, "n_steps"] = 10_000
+    seg.to_parquet(d / "segments.parquet")
+    with pytest.raises(DatasetError, match="point outside"):
+        open_demos(d)
+
+
+def test_bad_array_shapes(tmp_path: Path, demoset: Path) -> None:
+    d = _copy(demoset, tmp_path)
+    np.save(d / "qpos.npy", np.zeros((3, 7), np.float32))
+    with pytest.raises(DatasetError, match=r"qpos.npy: shape \(3, 7\)"):
+        open_demos(d)
+    d2 = tmp_path / "d2"
+    shutil.copytree(demoset, d2)
+    n = np.load(d2 / "ext.npy", mmap_mode="r").shape[0]
+    np.save(d2 / "wrist.npy", np.zeros((n, 48, 48, 3), np.float32))
+    with pytest.raises(DatasetError, match="wrist.npy: shape .* float32: expected"):
+        open_demos(d2)
+    (d2 / "mel.npy").unlink()
+    np.save(d2 / "wrist.npy", np.zeros((n, 48, 48, 3), np.uint8))
+    with pytest.raises(DatasetError, match="mel.npy: missing"):
+        open_demos(d2)
