@@ -24,7 +24,8 @@ def _human(info: dict[str, Any]) -> None:
     state = "complete" if info.get("complete", True) else "[yellow]cut short[/]"
     console.print(
         f"[bold]{info['path']}[/]  {info['format']}  {size:.2f} MB  {info['message_count']} messages  "
-        f"{info['duration_s']:.2f} s  {state}", soft_wrap=True
+        f"{info['duration_s']:.2f} s  {state}",
+        soft_wrap=True,
     )
     if info.get("start_s") is not None:
         console.print(f"start {info['start_s']:.6f} s (times below are relative to it)")
@@ -37,9 +38,13 @@ def _human(info: dict[str, Any]) -> None:
     for t in info["topics"]:
         gaps = str(t["gaps"]) + (f" (max {t['max_gap_s']:.3f} s)" if t["gaps"] else "")
         table.add_row(
-            t["topic"], t["type"], str(t["count"]), _fmt(t["rate_hz"], ".1f"),
+            t["topic"],
+            t["type"],
+            str(t["count"]),
+            _fmt(t["rate_hz"], ".1f"),
             _fmt(None if t["first_s"] is None else t["first_s"] - t0, ".3f"),
-            _fmt(None if t["last_s"] is None else t["last_s"] - t0, ".3f"), gaps,
+            _fmt(None if t["last_s"] is None else t["last_s"] - t0, ".3f"),
+            gaps,
         )
     console.print(table)
     for name, record in info.get("metadata", {}).items():

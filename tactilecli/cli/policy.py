@@ -12,7 +12,7 @@ from tactilecli.cli._common import cli_command, console, emit_json, progress_bar
 from tactilecli.errors import ConfigError
 from tactilecli.policy.act.configuration import PRESETS, ContextKind
 
-__all__ = ["parse_seeds", "register"]
+__all__ = ["parse_seeds", "parse_sets", "register"]
 
 
 class ObjectSplit(str, Enum):
@@ -42,15 +42,37 @@ def parse_seeds(text: str) -> list[int]:
     return sorted(set(seeds))
 
 
-def _train_overrides(epochs: int | None, batch_size: int | None, vibro: bool, bf16: bool) -> dict[str, dict[str, Any]]:
-    train: dict[str, Any] = {}
+def parse_sets(items: list[str]) -> dict[str, dict[str, Any]]:
+    """``["model.dim=64", "train.lr=1e-3"]`` -> ``{"model": {"dim": 64}, "train": {"lr": 0.001}}`` (values as JSON)."""
+    import json
+
+    out: dict[str, dict[str, Any]] = {}
+    for item in items:
+        key, sep, raw = item.partition("=")
+        section, dot, name = key.strip().partition(".")
+        if not sep or not dot or section not in ("model", "train") or not name:
+            raise ConfigError(f"--set {item!r}: expected model.FIELD=VALUE or train.FIELD=VALUE")
+        try:
+            value = json.loads(raw)
+        except json.JSONDecodeError:
+            value = raw
+        out.setdefault(section, {})[name] = value
+    return out
+
+
+def _train_overrides(epochs: int | None, batch_size: int | None, vibro: bool, bf16: bool,
+                     sets: list[str] | None = None) -> dict[str, dict[str, Any]]:
+    out = parse_sets(sets or [])
+    train: dict[str, Any] = out.get("train", {})
     if epochs is not None:
         train["epochs"] = epochs
     if batch_size is not None:
         train["batch_size"] = batch_size
     if bf16:
         train["bf16"] = True
-    return {"model": {"use_vibro": vibro}, "train": train}
+    model = out.get("model", {})
+    model.setdefault("use_vibro", vibro)
+    return {"model": model, "train": train}
 
 
 def train_policy_cmd(
@@ -63,6 +85,7 @@ def train_policy_cmd(
     batch_size: Annotated[int | None, typer.Option("--batch-size", min=1, help="Override the batch size (32).")] = None,
     vibro: Annotated[bool, typer.Option("--vibro/--no-vibro", help="Use the online vibrotactile token (vision + tactile).")] = True,
     bf16: Annotated[bool, typer.Option("--bf16", help="Autocast the forward pass to bfloat16.")] = False,
+    sets: Annotated[list[str] | None, typer.Option("--set", help="Override a field: model.dim=64, train.lr=1e-3 (repeatable).")] = None,
     resume: Annotated[bool, typer.Option("--resume", help="Continue from RUN/checkpoints/last.*.")] = False,
     seed: Annotated[int, typer.Option("--seed", min=0)] = 0,
     json_out: Annotated[bool, typer.Option("--json", help="Print the metrics as JSON on stdout.")] = False,
@@ -80,7 +103,7 @@ def train_policy_cmd(
             state["done"] = done
 
         metrics = train_policy(dataset, out, context=context, rep=rep, preset=preset, seed=seed,
-                               overrides=_train_overrides(epochs, batch_size, vibro, bf16), resume=resume,
+                               overrides=_train_overrides(epochs, batch_size, vibro, bf16, sets), resume=resume,
                                on_progress=on_progress)
     last = metrics["epochs"][-1] if metrics["epochs"] else {}
     console.print(f"policy run {out}: {len(metrics['epochs'])} epochs, loss {last.get('loss', float('nan')):.4f}, "
@@ -125,17 +148,20 @@ def policy_experiment_cmd(
     episodes: Annotated[int, typer.Option("--episodes", min=1)] = 10,
     epochs: Annotated[int | None, typer.Option("--epochs", min=1)] = None,
     variants: Annotated[str | None, typer.Option("--variants", help="Comma-separated subset of the configurations.")] = None,
+    sets: Annotated[list[str] | None, typer.Option("--set", help="Override a field for every run (repeatable).")] = None,
     json_out: Annotated[bool, typer.Option("--json")] = False,
 ) -> None:
     """Train and evaluate the paper's six policy configurations over seeds."""
     from tactilecli.policy import run_policy_experiment
 
     seed_list = parse_seeds(seeds)
-    overrides = {"train": {"epochs": epochs}} if epochs else None
+    overrides = parse_sets(sets or [])
+    if epochs:
+        overrides.setdefault("train", {})["epochs"] = epochs
     names = [v.strip() for v in variants.split(",") if v.strip()] if variants else None
     with progress_bar("policy-experiment", None) as advance:
         doc = run_policy_experiment(task, dataset, out, seeds=seed_list, rep=rep, ce_rep=ce_rep, preset=preset,
-                                    episodes=episodes, overrides=overrides, variants=names,
+                                    episodes=episodes, overrides=overrides or None, variants=names,
                                     on_progress=lambda done, total, status: advance(1, status=status))
     console.print(f"experiment {out}: {len(doc['variants'])} configurations x {len(seed_list)} seeds -> {out / 'table.md'}")
     if json_out:

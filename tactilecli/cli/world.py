@@ -88,9 +88,9 @@ def catalogue_cmd(as_json: Annotated[bool, typer.Option("--json", help="Print as
     from rich.table import Table
 
     table = Table(title="tactilecli world catalogue (preset paper)")
-    for col in ("name", "material", "rigidity", "substance", "contents", "R mm", "H mm", "mass g", "train",
-                "seen", "unseen"):
-        table.add_column(col)
+    table.add_column("name", no_wrap=True, min_width=24)
+    for col in ("material", "rigidity", "wall", "contents", "R mm", "H mm", "g", "train", "seen", "unseen"):
+        table.add_column(col, no_wrap=True)
     for r in rows.values():
         t = r["trials"]
         table.add_row(str(r["name"]), str(r["material"]), str(r["rigidity"]), str(r["substance"]),

@@ -29,7 +29,7 @@ from tactilecli import errors as _errors
 from tactilecli.dataset._npy import NpyAppender
 from tactilecli.dataset.sources import Source, discover, sha256_of
 from tactilecli.dataset.store import FORMAT_VERSION, TRIAL_COLUMNS, write_store
-from tactilecli.dataset.trial import TrialOptions, process_trial
+from tactilecli.dataset.trial import TrialOptions, init_worker, run_worker
 from tactilecli.dataset.windows import WindowConfig
 from tactilecli.errors import ConfigError, DatasetError, TactileError
 from tactilecli.features.logmel import LogMelConfig
@@ -83,31 +83,10 @@ def _up_to_date(out: Path, sources: list[dict[str, Any]], options: dict[str, Any
     return manifest
 
 
-_ERRORS = {name: getattr(_errors, name) for name in _errors.__all__}
-
-
-def _worker(path: str, out_dir: str, options_json: str) -> str:
-    """Process one trial; the result (or a toolkit error) comes back as JSON text."""
-    opts = json.loads(options_json)
-    options = TrialOptions(
-        windows=WindowConfig(**opts["windows"]),
-        logmel=LogMelConfig(**{k: v for k, v in opts["logmel"].items() if k != "mel_scale"}),
-        topic_map=opts["topic_map"],
-    )
-    try:
-        return json.dumps({"ok": process_trial(path, out_dir, options)})
-    except TactileError as exc:
-        return json.dumps({"error": type(exc).__name__, "message": str(exc)})
-
-
-def _init_worker() -> None:
-    import torch
-
-    torch.set_num_threads(1)
-
-
 def _raise(result: dict[str, Any]) -> None:
-    cls = _ERRORS.get(result.get("error", ""), TactileError)
+    cls = getattr(_errors, result.get("error", ""), None)
+    if not (isinstance(cls, type) and issubclass(cls, TactileError)):
+        cls = TactileError
     raise cls(result["message"])
 
 
@@ -199,7 +178,7 @@ def _build(found: list[Source], sources: list[dict[str, Any]], options: TrialOpt
     progress(0, n, "ingesting")
     if jobs == 1 or n == 1:
         for i, s in enumerate(found):
-            results[i] = json.loads(_worker(str(s.path), str(staging / f"t{i}"), opts_json))
+            results[i] = json.loads(run_worker(str(s.path), str(staging / f"t{i}"), opts_json))
             if "error" in results[i]:
                 _raise(results[i])
             assembler.feed(results)
@@ -209,9 +188,9 @@ def _build(found: list[Source], sources: list[dict[str, Any]], options: TrialOpt
         import multiprocessing as mp
 
         ctx = mp.get_context("spawn")  # no fork of a process that may hold torch/OpenMP threads
-        with ProcessPoolExecutor(max_workers=min(jobs, n), mp_context=ctx, initializer=_init_worker) as pool:
+        with ProcessPoolExecutor(max_workers=min(jobs, n), mp_context=ctx, initializer=init_worker) as pool:
             futures: dict[Future[str], int] = {
-                pool.submit(_worker, str(s.path), str(staging / f"t{i}"), opts_json): i for i, s in enumerate(found)
+                pool.submit(run_worker, str(s.path), str(staging / f"t{i}"), opts_json): i for i, s in enumerate(found)
             }
             pending = set(futures)
             try:

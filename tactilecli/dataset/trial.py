@@ -7,6 +7,7 @@ nothing but text crosses the process boundary.
 
 from __future__ import annotations
 
+import json
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -16,12 +17,12 @@ import numpy as np
 
 from tactilecli.dataset.streams import check_vector, stitch_audio
 from tactilecli.dataset.windows import WindowConfig, ep_intervals, label_windows, plan_windows
-from tactilecli.errors import DatasetError, RecordingError
+from tactilecli.errors import DatasetError, RecordingError, TactileError
 from tactilecli.features.logmel import LogMel, LogMelConfig
 from tactilecli.features.stats import Moments
 from tactilecli.labels import AXES
 
-__all__ = ["TrialOptions", "process_trial"]
+__all__ = ["TrialOptions", "init_worker", "process_trial", "run_worker"]
 
 _NS = 1_000_000_000
 
@@ -187,3 +188,24 @@ def process_trial(path: str | Path, out_dir: str | Path, options: TrialOptions) 
         "n_valid": int(valid.sum()),
         "time_s": time.perf_counter() - t_start,
     }
+
+
+def run_worker(path: str, out_dir: str, options_json: str) -> str:
+    """Process one trial in a worker; the result (or a toolkit error) comes back as JSON text."""
+    opts = json.loads(options_json)
+    options = TrialOptions(
+        windows=WindowConfig(**opts["windows"]),
+        logmel=LogMelConfig(**{k: v for k, v in opts["logmel"].items() if k != "mel_scale"}),
+        topic_map=opts["topic_map"],
+    )
+    try:
+        return json.dumps({"ok": process_trial(path, out_dir, options)})
+    except TactileError as exc:
+        return json.dumps({"error": type(exc).__name__, "message": str(exc)})
+
+
+def init_worker() -> None:
+    """Worker processes run one torch thread each: the parallelism is across files."""
+    import torch
+
+    torch.set_num_threads(1)

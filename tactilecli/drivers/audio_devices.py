@@ -17,7 +17,7 @@ from __future__ import annotations
 import threading
 import time
 import wave
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -226,14 +226,17 @@ class SoundDeviceMicrophone:
 class WavMicrophone:
     """Plays a WAV file (16-bit PCM) through the Microphone protocol, paced by the robot clock.
 
-    ``read(until_ns)`` returns the blocks whose first sample lies before ``until_ns`` (or, with
-    None, the blocks due by the host time elapsed since ``start``). The file loops when
+    ``read(until_ns)`` returns the blocks whose last sample is due by ``until_ns`` (or, with
+    None, by ``clock()`` when given, e.g. the robot's ``clock_ns``, else by the host time elapsed
+    since ``start``), so never a block starting at or after ``until_ns``. The file loops when
     ``loop`` is set; otherwise it pads with silence once exhausted. ``channels`` other than the
     file's are refused.
     """
 
-    def __init__(self, path: str | Path, *, block: int = BLOCK, loop: bool = True) -> None:
+    def __init__(self, path: str | Path, *, block: int = BLOCK, loop: bool = True,
+                 clock: Callable[[], int] | None = None) -> None:
         self.path = Path(path)
+        self.clock = clock
         self.block = block
         self.loop = loop
         if not self.path.is_file():
@@ -282,7 +285,7 @@ class WavMicrophone:
         if not self._running:
             return []
         if until_ns is None:
-            until_ns = self._t0_ns + (time.monotonic_ns() - self._host0_ns)
+            until_ns = self.clock() if self.clock is not None else self._t0_ns + (time.monotonic_ns() - self._host0_ns)
         out = []
         # a block is ready once its last sample is due
         while self._stamp(self._next + 1) <= until_ns:

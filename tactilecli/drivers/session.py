@@ -102,6 +102,7 @@ def capture(robot: Robot, microphone: Microphone, schedule: Schedule | Sequence[
         for proc in sched.procedures:
             robot.check(proc)
         trial = dict(metadata.get("tactilecli.trial", {}))
+        trial.setdefault("trial_id", out.stem)
         for k, v in {**dict(robot.facts()), **{f"mic_{k}": v for k, v in microphone.facts().items()}}.items():
             trial.setdefault(k, str(v))
         trial.setdefault("ep_schedule", sched.to_json())

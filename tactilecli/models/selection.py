@@ -50,7 +50,7 @@ def straight_through_mask(scores: torch.Tensor, valid: torch.Tensor, idx: torch.
     """
     soft = k * torch.softmax(scores.masked_fill(~valid, _NEG), dim=1)
     soft_sel = soft.gather(1, idx)
-    return 1.0 + soft_sel - soft_sel.detach()
+    return 1.0 + (soft_sel - soft_sel.detach())  # exactly 1 forward
 
 
 class TopK(nn.Module):

@@ -125,8 +125,9 @@ class RepRun:
     def favoured_eps(self) -> list[str] | None:
         """The EPs the token learner selects from, most-selected first; None when the run names none.
 
-        Read from ``config.json`` key ``favoured_eps`` or counted from the ``selected_eps``
-        column of ``RUN/embed/*.parquet`` (EPs holding at least 10% of the selected tokens).
+        Read from ``config.json`` key ``favoured_eps`` or counted from the ``selected`` column
+        (list of {rank, ep, ...}) of ``RUN/embed/*.parquet``: the EPs holding at least 10% of
+        the selected tokens.
         """
         eps = self.config.get("favoured_eps")
         if isinstance(eps, list) and eps:
@@ -136,7 +137,7 @@ class RepRun:
         counts: Counter[str] = Counter()
         for f in sorted((self.path / "embed").glob("*.parquet")):
             df = pd.read_parquet(f)
-            col = next((c for c in ("selected_eps", "selected tokens", "selected_tokens") if c in df.columns), None)
+            col = next((c for c in ("selected", "selected_eps", "selected_tokens") if c in df.columns), None)
             if col is None:
                 continue
             for value in df[col]:

@@ -1,7 +1,8 @@
 """Closed-loop evaluation of a trained policy in a task scene (paper section 4.4, Appendix E).
 
-``evaluate_policy(run, task, *, episodes, objects, seed)``: for each episode a fresh scene
-(``tactilecli.world.scenes.make_env``); for each object in turn the object context is inferred
+``evaluate_policy(run, task, *, episodes, objects, seed)``: one scene
+(``tactilecli.world.scenes.make_env`` at the policy's image size and microphone count), reset
+for each episode (the scene draws objects and placements from its seeded RNG); for each object in turn the object context is inferred
 from a fresh exploration of that object using only the EPs the token learner favours (never the
 label, except for ``oracle``), then the policy runs on that object until it outputs an idle chunk
 (or a step cap of 1.5x the longest demonstrated segment) and moves to the next object. The
@@ -74,8 +75,11 @@ def _save_strip(frames: np.ndarray, path: Path) -> None:
 def _default_env_factory() -> EnvFactory:
     try:
         from tactilecli.world.scenes import make_env
-    except ImportError as exc:
-        raise ModelError(f"evaluate-policy needs the task scenes (tactilecli.world.scenes.make_env): {exc}") from exc
+    except ImportError:
+        try:  # the package may not re-export it
+            from tactilecli.world.scenes.env import make_env
+        except ImportError as exc:
+            raise ModelError(f"evaluate-policy needs the task scenes (tactilecli.world.scenes.make_env): {exc}") from exc
     return make_env
 
 
@@ -120,23 +124,23 @@ def evaluate_policy(
     trials: list[dict[str, Any]] = []
     strip_paths: list[str] = []
     t0 = time.perf_counter()
-    for ep in range(episodes):
-        env = factory(task, objects=objects, seed=seed + ep)
-        try:
+    h, w = policy.config.model.image_size
+    env = factory(task, objects=objects, seed=seed, image_size=(h, w), n_mics=policy.config.model.n_mics)
+    try:
+        for ep in range(episodes):
             obs = env.reset()
-            scene_objects = list(obs.objects)
             inferred: list[dict[str, Any]] = []
             steps_used: list[int] = []
-            for i, obj in enumerate(scene_objects):
+            for i, obj in enumerate(list(obs.objects)):
                 truth = _labels_of(obj.spec)
                 exploration = None
                 if kind not in (ContextKind.none, ContextKind.oracle):
-                    exploration = env.exploration(i, eps=eps, seed=seed + ep)
+                    exploration = env.exploration(i, eps=eps, seed=seed * 10_007 + ep)
                 ctx, info = provider.rollout(exploration, truth, eps=eps)
                 inferred.append(info)
-                runner.reset(ctx, np.asarray(obj.xyz, np.float32))
+                runner.reset(ctx, np.asarray(obs.objects[i].xyz, np.float32))
                 n = 0
-                while n < cap:
+                while n < cap and not getattr(env, "done", False):
                     action = runner.act(obs)
                     if runner.idle:
                         break
@@ -145,11 +149,13 @@ def evaluate_policy(
                 steps_used.append(n)
             result = env.result()
             for j, row in enumerate(result.per_object):
+                decision = row.get("decision")
+                if decision is None:
+                    decision = row["expected_strategy"] == row["executed_strategy"]
                 trials.append({
                     "episode": ep, "object_id": row["object_id"],
                     "expected_strategy": row["expected_strategy"], "executed_strategy": row["executed_strategy"],
-                    "decision_success": bool(row["expected_strategy"] == row["executed_strategy"]),
-                    "success": bool(row["success"]), "reason": row.get("reason"),
+                    "decision_success": bool(decision), "success": bool(row["success"]), "reason": row.get("reason"),
                     "steps": steps_used[j] if j < len(steps_used) else None,
                     "inferred": inferred[j].get("pred") if j < len(inferred) else None,
                 })
@@ -157,12 +163,12 @@ def evaluate_policy(
                 path = out_dir / stem / f"episode{ep}.png"
                 _save_strip(env.render_strip(), path)
                 strip_paths.append(str(path.relative_to(root)))
-        finally:
-            close = getattr(env, "close", None)
-            if callable(close):
-                close()
-        if on_progress is not None:
-            on_progress(ep + 1, episodes, f"episode {ep + 1}/{episodes}")
+            if on_progress is not None:
+                on_progress(ep + 1, episodes, f"episode {ep + 1}/{episodes}")
+    finally:
+        close = getattr(env, "close", None)
+        if callable(close):
+            close()
     times = runner.chunk_times_ms
     doc: dict[str, Any] = {
         "kind": "policy-evaluation", "task": task, "objects": objects, "context": kind.value,

@@ -56,11 +56,18 @@ class PolicyRunner:
         self.idle = False
 
     def _batch(self, obs: Any) -> dict[str, torch.Tensor]:
+        mel = obs.mel
+        if mel is None:
+            if self.cfg.use_vibro:
+                from tactilecli.errors import ModelError
+
+                raise ModelError("observation has no log-mel (audio off): this policy uses the vibrotactile token")
+            mel = np.zeros((self.cfg.n_mics, self.cfg.mel_bins, self.cfg.mel_frames), np.float32)
         return {
             "qpos": torch.from_numpy(self.norm.scale("qpos", np.asarray(obs.qpos, np.float32).reshape(1, -1))),
             "ext": images_to_tensor(np.asarray(obs.ext)[None]),
             "wrist": images_to_tensor(np.asarray(obs.wrist)[None]),
-            "mel": torch.from_numpy(self.norm.scale_mel(np.asarray(obs.mel, np.float32)[None])),
+            "mel": torch.from_numpy(self.norm.scale_mel(np.asarray(mel, np.float32)[None])),
             "object_xyz": self._xyz,
             "context": self._context,
         }

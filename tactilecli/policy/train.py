@@ -239,11 +239,12 @@ def train_policy(
             loss.backward()
             torch.nn.utils.clip_grad_norm_(model.parameters(), tcfg.grad_clip)
             optim.step()
-            sums["loss"] += float(loss.detach())
+            loss_value = float(loss.detach())
+            sums["loss"] += loss_value
             sums["l1"] += parts["l1"]
             sums["kl"] += parts["kl"]
             if on_progress is not None and dist.main:
-                on_progress(epoch * steps_per_epoch + step + 1, total, f"epoch {epoch + 1}/{tcfg.epochs} loss {float(loss):.3f}")
+                on_progress(epoch * steps_per_epoch + step + 1, total, f"epoch {epoch + 1}/{tcfg.epochs} loss {loss_value:.3f}")
         elapsed = time.perf_counter() - t0
         val = _validate(model, val_s, provider, demos, norm, cfg, dist.device) if dist.main else None
         row = {"epoch": epoch, **{k: dist.mean(v / steps_per_epoch) for k, v in sums.items()},

@@ -116,7 +116,9 @@ def _align(pos: int, n: int) -> int:
     return pos + (-pos) % n
 
 
-def decode_vector6(cid: int, generic: GenericDecoder, fields: tuple[str, tuple[str, str]]) -> tuple[np.ndarray, np.ndarray]:
+def decode_vector6(
+    cid: int, generic: GenericDecoder, fields: tuple[str, tuple[str, str]]
+) -> tuple[np.ndarray, np.ndarray]:
     """WrenchStamped / TwistStamped -> (stamps int64 [n], values float64 [shape=(n, 6)])."""
     g = _Gather(generic.by_channel[cid])
     fixed = g.fixed()
@@ -232,9 +234,7 @@ def decode_joint_state(
     nj = len(names or ())
     arrays = []
     for c in cols:
-        arrays.append(
-            np.stack([v if v.shape[0] == nj else np.full(nj, np.nan) for v in c]) if c else np.zeros((0, nj))
-        )
+        arrays.append(np.stack([v if v.shape[0] == nj else np.full(nj, np.nan) for v in c]) if c else np.zeros((0, nj)))
     return np.asarray(stamps, dtype=np.int64), names or (), arrays[0], arrays[1], arrays[2]
 
 

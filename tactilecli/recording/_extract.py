@@ -57,9 +57,7 @@ def _vec(v: Any) -> tuple[float, float, float]:
     return (float(v.x), float(v.y), float(v.z))
 
 
-def vector(
-    messages: Iterable[tuple[int, Any]], src: StreamSource, kind: str
-) -> tuple[np.ndarray, np.ndarray]:
+def vector(messages: Iterable[tuple[int, Any]], src: StreamSource, kind: str) -> tuple[np.ndarray, np.ndarray]:
     """Wrench (kind="wrench") or twist (kind="twist") -> stamps int64 [n], float64 [shape=(n, 6)]."""
     inner, (a, b) = ("wrench", ("force", "torque")) if kind == "wrench" else ("twist", ("linear", "angular"))
     stamps: list[int] = []
@@ -108,7 +106,9 @@ def joints(
                 )
             if names is None:
                 names = tuple(str(n) for n in obj.name)
-            arrays = [np.asarray(getattr(obj, f), dtype=np.float64).reshape(-1) for f in ("position", "velocity", "effort")]
+            arrays = [
+                np.asarray(getattr(obj, f), dtype=np.float64).reshape(-1) for f in ("position", "velocity", "effort")
+            ]
         nj = len(names)
         for k, arr in enumerate(arrays):
             cols[k].append(arr if arr is not None and arr.shape[0] == nj else np.full(nj, np.nan))
@@ -152,9 +152,12 @@ def ep_events(messages: Iterable[tuple[int, Any]], src: StreamSource) -> list[Ep
         obj = _get(msg, src.field, src.topic)
         try:
             params = json.loads(obj.params_json) if obj.params_json else {}
-        except (json.JSONDecodeError, AttributeError) as exc:
+            t_ns, ep, kind, index = _stamp(obj, fallback=t), str(obj.ep), str(obj.kind), int(obj.index)
+        except AttributeError as exc:
+            raise TopicMapError(f"topic {src.topic}: expected tactilecli_msgs/EpEvent ({exc})") from exc
+        except json.JSONDecodeError as exc:
             raise RecordingError(f"topic {src.topic} at {t} ns: EP event params are not a JSON object ({exc})") from exc
         if not isinstance(params, dict):
             raise RecordingError(f"topic {src.topic} at {t} ns: EP event params are not a JSON object")
-        out.append(EpEvent(t_ns=_stamp(obj, fallback=t), ep=str(obj.ep), kind=str(obj.kind), index=int(obj.index), params=params))
+        out.append(EpEvent(t_ns=t_ns, ep=ep, kind=kind, index=index, params=params))
     return out

@@ -38,6 +38,7 @@ _REC = struct.Struct("<BQ")
 _MSG = struct.Struct("<HIQQ")
 _CHUNK = struct.Struct("<QQQI")
 _MAX_UNCOMPRESSED = 1 << 32  # 4 GiB: larger chunk sizes are taken as corruption
+_PARALLEL_BYTES = 8 << 20  # decompress in threads above this much chunk data
 
 
 @dataclass
@@ -201,6 +202,8 @@ class _Walker:
         cur.need(clen)
         if usize > _MAX_UNCOMPRESSED:
             raise CorruptRecordingError(f"{where}: uncompressed size {usize} is impossible")
+        if compression == "lz4" and usize > 256 * clen + 1024:  # lz4 cannot expand more than 255:1
+            raise CorruptRecordingError(f"{where}: uncompressed size {usize} is impossible for {clen} lz4 bytes")
         if compression not in ("", "zstd", "lz4"):
             raise RecordingError(f"{where}: unsupported chunk compression {compression!r} (expected zstd, lz4 or none)")
         return _ChunkRef(offset, compression, cur.pos, clen, usize, crc, indexes)
@@ -212,54 +215,80 @@ class _Walker:
         decompressed into one shared buffer. Messages are then located for all chunks at once.
         """
         total = sum(r.usize for r in refs if r.compression)
-        big = bytearray(total)
+        try:
+            big = np.empty(total, dtype=np.uint8)  # not zero-filled: every byte is decompressed into
+        except MemoryError:
+            raise RecordingError(f"{self.name}: chunks claim {total} bytes uncompressed; not enough memory") from None
         mv = memoryview(big)
         data = memoryview(self.data)
-        zstd_d = None
         base = 0
         placed: list[tuple[Any, int]] = []  # (buffer, start of the chunk's records in it)
         for r in refs:
+            if r.compression == "":
+                placed.append((self.data, r.start))
+            else:
+                placed.append((big, base))
+                base += r.usize
+
+        def inflate(k: int) -> CorruptRecordingError | None:
+            r = refs[k]
             where = f"{self.name}: chunk at offset {r.offset}"
             payload = data[r.start : r.start + r.clen]
             if r.compression == "":
                 if r.clen != r.usize:
-                    raise CorruptRecordingError(f"{where}: uncompressed chunk holds {r.clen} bytes, header says {r.usize}")
-                out, got = payload, r.usize
-                placed.append((self.data, r.start))
+                    return CorruptRecordingError(
+                        f"{where}: uncompressed chunk holds {r.clen} bytes, header says {r.usize}"
+                    )
+                out = payload
             else:
-                out = mv[base : base + r.usize]
+                b0 = placed[k][1]
+                out = mv[b0 : b0 + r.usize]
                 try:
                     if r.compression == "zstd":
                         import zstandard
 
-                        zstd_d = zstd_d or zstandard.ZstdDecompressor()
-                        with zstd_d.stream_reader(payload, read_across_frames=True) as reader:
+                        with zstandard.ZstdDecompressor().stream_reader(payload, read_across_frames=True) as reader:
                             got = reader.readinto(out) if r.usize else 0
                             if got == r.usize and reader.read(1):
                                 got += 1
                     else:
                         import lz4.frame
 
-                        raw = lz4.frame.decompress(bytes(payload))
-                        got = len(raw)
+                        dec = lz4.frame.LZ4FrameDecompressor()
+                        raw = dec.decompress(bytes(payload), max_length=r.usize)
+                        got = len(raw) + (0 if dec.eof else 1)
                         if got == r.usize:
                             out[:] = raw
                 except Exception as exc:  # zstd.ZstdError, lz4 RuntimeError: both mean damaged bytes
-                    raise CorruptRecordingError(f"{where}: {r.compression} data does not decompress ({exc})") from exc
+                    err = CorruptRecordingError(f"{where}: {r.compression} data does not decompress ({exc})")
+                    err.__cause__ = exc
+                    return err
                 if got != r.usize:
-                    raise CorruptRecordingError(
+                    return CorruptRecordingError(
                         f"{where}: decompressed to {'more than ' if got > r.usize else ''}{got} bytes, header says {r.usize}"
                     )
-                placed.append((big, base))
-                base += r.usize
             if r.crc != 0:
                 computed = zlib.crc32(out)
                 if computed != r.crc:
-                    raise CorruptRecordingError(
+                    return CorruptRecordingError(
                         f"{where}: CRC mismatch (stored 0x{r.crc:08x}, computed 0x{computed:08x})"
                     )
+            return None
+
+        # zstd, lz4 and crc32 release the GIL: big files decompress on all cores.
+        work = sum(r.usize for r in refs)
+        if work > _PARALLEL_BYTES and len(refs) > 1 and (os.cpu_count() or 1) > 1:
+            from concurrent.futures import ThreadPoolExecutor
+
+            with ThreadPoolExecutor(max_workers=min(4, os.cpu_count() or 1)) as pool:
+                errors = list(pool.map(inflate, range(len(refs))))
+        else:
+            errors = [inflate(k) for k in range(len(refs))]
+        for err in errors:
+            if err is not None:
+                raise err
         self.chunk_count += len(refs)
-        arrays = {id(self.data): np.frombuffer(self.data, dtype=np.uint8), id(big): np.frombuffer(big, dtype=np.uint8)}
+        arrays = {id(self.data): np.frombuffer(self.data, dtype=np.uint8), id(big): big}
         # Chunks whose indexes tile them exactly take the vectorised path; others are walked.
         indexed = [k for k, r in enumerate(refs) if r.indexes]
         for k, r in enumerate(refs):
@@ -285,7 +314,7 @@ class _Walker:
         (schemas or channels inside, unindexed messages) has its gaps walked record by record.
         """
         offs_l, cid_l, chunk_l = [], [], []
-        for k, (r, b0) in enumerate(zip(refs, bases, strict=True)):
+        for k, r in enumerate(refs):
             for cid, pos, n in r.indexes:
                 if n:
                     e = np.frombuffer(self.data, dtype="<u8", count=2 * n, offset=pos).reshape(n, 2)
@@ -308,11 +337,18 @@ class _Walker:
                 f"{self.name}: chunk at offset {refs[k].offset}: a message index points outside the chunk"
             )
         offs = local_u.astype(np.int64) + base[chunk_all]
-        win = np.lib.stride_tricks.as_strided(buf, shape=(max(buf.shape[0] - 10, 0), 11), strides=(1, 1), writeable=False)
+        win = np.lib.stride_tricks.as_strided(
+            buf, shape=(max(buf.shape[0] - 10, 0), 11), strides=(1, 1), writeable=False
+        )
         heads = win[offs]
         lens = np.ascontiguousarray(heads[:, 1:9]).view("<u8").reshape(-1)
         rec_cid = heads[:, 9].astype(np.int64) | (heads[:, 10].astype(np.int64) << 8)
-        ok = (heads[:, 0] == OP.MESSAGE) & (rec_cid == cid_all) & (lens >= 22) & (lens <= usize[chunk_all].astype(np.uint64))
+        ok = (
+            (heads[:, 0] == OP.MESSAGE)
+            & (rec_cid == cid_all)
+            & (lens >= 22)
+            & (lens <= usize[chunk_all].astype(np.uint64))
+        )
         ends = offs + 9 + lens.astype(np.int64)
         ok &= ends <= base[chunk_all] + usize[chunk_all]
         if not ok.all():
@@ -333,7 +369,9 @@ class _Walker:
             gap_starts = np.concatenate([[b0], ke])
             gap_ends = np.concatenate([ko, [b0 + r.usize]])
             for g in np.nonzero(gap_ends > gap_starts)[0].tolist():
-                self._walk_inner(records, buf, int(gap_starts[g]), int(gap_ends[g]), f"{self.name}: chunk at offset {r.offset}")
+                self._walk_inner(
+                    records, buf, int(gap_starts[g]), int(gap_ends[g]), f"{self.name}: chunk at offset {r.offset}"
+                )
         unknown = set(np.unique(cid_all).tolist()) - set(self.channels)
         if unknown:
             raise CorruptRecordingError(f"{self.name}: message index for unknown channel {min(unknown)}")

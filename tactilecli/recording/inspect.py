@@ -76,10 +76,17 @@ def inspect_recording(path: str | Path) -> dict[str, Any]:
             topics.append(_topic_stats(ch.topic, ch.schema_name, t))
         warnings = [] if scan.complete else [_truncation_warning(scan)]
         return _summary(
-            path, "mcap", topics,
-            size_bytes=scan.size, profile=scan.profile, library=scan.library, complete=scan.complete,
-            chunk_count=scan.chunk_count, attachment_count=scan.attachments,
-            metadata=scan.metadata, warnings=warnings,
+            path,
+            "mcap",
+            topics,
+            size_bytes=scan.size,
+            profile=scan.profile,
+            library=scan.library,
+            complete=scan.complete,
+            chunk_count=scan.chunk_count,
+            attachment_count=scan.attachments,
+            metadata=scan.metadata,
+            warnings=warnings,
         )
     from rosbags.highlevel import AnyReader
 

@@ -196,7 +196,9 @@ def _audio(source: Any, tm: TopicMap, topics: dict[str, tuple[str, int]], warnin
     samples = _decode.join_pieces(datas).view("<i2").reshape(-1, channels).astype(np.int16, copy=False)
     offsets = np.zeros(lengths.shape[0] + 1, dtype=np.int64)
     np.cumsum(lengths // frame, out=offsets[1:])
-    return AudioChunks(sample_rate=int(rate), channels=int(channels), stamps_ns=stamps, offsets=offsets, samples=samples)
+    return AudioChunks(
+        sample_rate=int(rate), channels=int(channels), stamps_ns=stamps, offsets=offsets, samples=samples
+    )
 
 
 def _vector(source: Any, src: StreamSource, kind: str) -> tuple[np.ndarray, np.ndarray]:
@@ -225,8 +227,15 @@ def _check_series(name: str, role: str, stamps: np.ndarray, values: np.ndarray, 
         warnings.append(f"{role}: timestamps jump backwards {back} times")
 
 
-def _assemble(source: Any, tm: TopicMap, path: Path, metadata: dict[str, dict[str, str]], warnings: list[str],
-              images: bool, log_span: Any) -> Recording:
+def _assemble(
+    source: Any,
+    tm: TopicMap,
+    path: Path,
+    metadata: dict[str, dict[str, str]],
+    warnings: list[str],
+    images: bool,
+    log_span: Any,
+) -> Recording:
     topics = source.topics()
     name = source.name
     audio = _audio(source, tm, topics, warnings)
@@ -285,8 +294,17 @@ def _assemble(source: Any, tm: TopicMap, path: Path, metadata: dict[str, dict[st
     else:
         start = end = 0
     return Recording(
-        path=path, audio=audio, wrench=wrench, velocity=velocity, joints=joints, events=events,
-        metadata=metadata, start_ns=start, end_ns=end, warnings=tuple(warnings), images=image_map,
+        path=path,
+        audio=audio,
+        wrench=wrench,
+        velocity=velocity,
+        joints=joints,
+        events=events,
+        metadata=metadata,
+        start_ns=start,
+        end_ns=end,
+        warnings=tuple(warnings),
+        images=image_map,
     )
 
 
@@ -298,10 +316,7 @@ def _truncation_warning(scan: Scan) -> str:
             lo = int(t.min()) if lo is None else min(lo, int(t.min()))
             hi = int(t.max()) if hi is None else max(hi, int(t.max()))
     span = 0.0 if lo is None or hi is None else (hi - lo) / _NS
-    return (
-        f"recovered {span:.1f} s of messages up to offset {scan.last_good_offset}; "
-        f"file cut at byte {scan.size}"
-    )
+    return f"recovered {span:.1f} s of messages up to offset {scan.last_good_offset}; file cut at byte {scan.size}"
 
 
 def _log_span(scan: Scan) -> tuple[int, int] | None:
@@ -314,7 +329,9 @@ def _log_span(scan: Scan) -> tuple[int, int] | None:
     return None if lo is None or hi is None else (lo, hi)
 
 
-def read_recording(path: str | Path, topic_map: str | Path | TopicMap | None = None, *, images: bool = False) -> Recording:
+def read_recording(
+    path: str | Path, topic_map: str | Path | TopicMap | None = None, *, images: bool = False
+) -> Recording:
     """Read one recording; ``topic_map`` as in :func:`load_topic_map` (None = ``tactilecli``).
 
     Raises RecordingError (unreadable / not a recording), CorruptRecordingError (damaged bytes)

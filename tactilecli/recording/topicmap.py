@@ -47,11 +47,14 @@ TOPIC_MAP_SCHEMA: dict[str, Any] = {
         "name": {"type": "string"},
         "base": {"enum": ["tactilecli", "franka_ros2", "franka_ros"]},
         "audio": {
-            "type": "object", "additionalProperties": False, "required": ["topic"],
+            "type": "object",
+            "additionalProperties": False,
+            "required": ["topic"],
             "properties": {**_SOURCE_PROPS},
         },
         "audio_info": {
-            "type": "object", "additionalProperties": False,
+            "type": "object",
+            "additionalProperties": False,
             "properties": {
                 **_SOURCE_PROPS,
                 "sample_rate": {"type": "integer", "minimum": 1},
@@ -59,15 +62,20 @@ TOPIC_MAP_SCHEMA: dict[str, Any] = {
             },
         },
         "wrench": {
-            "type": "object", "additionalProperties": False, "required": ["topic"],
+            "type": "object",
+            "additionalProperties": False,
+            "required": ["topic"],
             "properties": {**_SOURCE_PROPS},
         },
         "velocity": {
-            "type": "object", "additionalProperties": False,
+            "type": "object",
+            "additionalProperties": False,
             "properties": {**_SOURCE_PROPS, "from": {"enum": ["topic", "joints"]}},
         },
         "joints": {
-            "type": "object", "additionalProperties": False, "required": ["topic"],
+            "type": "object",
+            "additionalProperties": False,
+            "required": ["topic"],
             "properties": {
                 **_SOURCE_PROPS,
                 "position": {"type": "string"},
@@ -76,7 +84,9 @@ TOPIC_MAP_SCHEMA: dict[str, Any] = {
             },
         },
         "ep_event": {
-            "type": "object", "additionalProperties": False, "required": ["topic"],
+            "type": "object",
+            "additionalProperties": False,
+            "required": ["topic"],
             "properties": {**_SOURCE_PROPS},
         },
     },
@@ -176,10 +186,18 @@ def _validation_error(source: str, data: Any) -> None:
 def _source(d: dict[str, Any] | None, base: StreamSource | None) -> StreamSource | None:
     if d is None:
         return base
-    merged: dict[str, Any] = {} if base is None else {
-        "topic": base.topic, "field": base.field, "required": base.required,
-        "position": base.position, "velocity": base.velocity, "effort": base.effort,
-    }
+    merged: dict[str, Any] = (
+        {}
+        if base is None
+        else {
+            "topic": base.topic,
+            "field": base.field,
+            "required": base.required,
+            "position": base.position,
+            "velocity": base.velocity,
+            "effort": base.effort,
+        }
+    )
     merged.update({k: v for k, v in d.items() if k in ("topic", "field", "required", "position", "velocity", "effort")})
     if "topic" in d and base is not None and d["topic"] != base.topic and "field" not in d:
         merged["field"] = ""
@@ -210,9 +228,12 @@ def topic_map_from_dict(data: Any, source: str = "topic map") -> TopicMap:
     tm = replace(
         tm,
         audio=_source(data.get("audio"), base.audio),
-        audio_info=base.audio_info if audio_info is None else (
+        audio_info=base.audio_info
+        if audio_info is None
+        else (
             StreamSource(audio_info["topic"], audio_info.get("field", ""), audio_info.get("required", False))
-            if "topic" in audio_info else None
+            if "topic" in audio_info
+            else None
         ),
         sample_rate=(audio_info or {}).get("sample_rate"),
         channels=(audio_info or {}).get("channels"),
@@ -243,9 +264,7 @@ def load_topic_map(spec: str | Path | TopicMap | None) -> TopicMap:
         return BUILTIN_MAPS[text]
     path = Path(text)
     if not path.is_file():
-        raise TopicMapError(
-            f"topic map {text!r}: not a built-in map ({', '.join(BUILTIN_MAPS)}) and no such file"
-        )
+        raise TopicMapError(f"topic map {text!r}: not a built-in map ({', '.join(BUILTIN_MAPS)}) and no such file")
     try:
         raw = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:

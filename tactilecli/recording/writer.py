@@ -52,14 +52,14 @@ _CDR_LE = _cdr.CDR_LE
 
 
 class _Chunk:
-    __slots__ = ("buf", "size", "start", "end", "index")
+    __slots__ = ("buf", "size", "start", "end", "flat")
 
     def __init__(self) -> None:
         self.buf: list[bytes] = []
         self.size = 0
         self.start = -1
         self.end = -1
-        self.index: dict[int, list[int]] = {}  # channel -> [t0, off0, t1, off1, ...]
+        self.flat: list[int] = []  # [channel, log time, offset] per message, flattened
 
 
 class RecordingWriter:
@@ -128,7 +128,9 @@ class RecordingWriter:
     def __enter__(self) -> RecordingWriter:
         return self
 
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None) -> None:
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
         self.close()
 
     # ---------------------------------------------------------------- low level
@@ -192,10 +194,7 @@ class RecordingWriter:
                 c.start = t_ns
             if t_ns > c.end:
                 c.end = t_ns
-        idx = c.index.get(cid)
-        if idx is None:
-            idx = c.index[cid] = []
-        idx += (t_ns, c.size)
+        c.flat += (cid, t_ns, c.size)
         c.buf.append(record)
         c.size += len(record)
 
@@ -217,12 +216,16 @@ class RecordingWriter:
         chunk_len = self._pos - chunk_start
         index_start = self._pos
         offsets: dict[int, int] = {}
-        for cid in sorted(c.index):
-            pairs = np.asarray(c.index[cid], dtype=np.uint64).reshape(-1, 2)
+        flat = np.array(c.flat, dtype=np.uint64).reshape(-1, 3)
+        cids = flat[:, 0]
+        for cid in np.unique(cids).tolist():
+            pairs = flat[cids == cid, 1:]
             order = np.argsort(pairs[:, 0], kind="stable")
             entries = pairs[order].astype("<u8").tobytes()
             offsets[cid] = self._pos
             self._emit(pack_record(OP.MESSAGE_INDEX, struct.pack("<HI", cid, len(entries)) + entries))
+            self._counts[cid] += pairs.shape[0]
+        self._n_messages += flat.shape[0]
         offs = b"".join(struct.pack("<HQ", k, v) for k, v in offsets.items())
         self._chunk_indexes.append(
             pack_record(
@@ -235,9 +238,6 @@ class RecordingWriter:
                 + struct.pack("<QQ", len(compressed), len(records)),
             )
         )
-        for cid, v in c.index.items():
-            self._counts[cid] += len(v) // 2
-            self._n_messages += len(v) // 2
         self._t_min = c.start if self._t_min < 0 else min(self._t_min, c.start)
         self._t_max = max(self._t_max, c.end)
         assert self._f is not None
@@ -281,7 +281,13 @@ class RecordingWriter:
         self._f.flush()
 
     def write_audio_info(
-        self, sample_rate: int, channels: int, *, t_ns: int = 0, sample_format: str = "S16LE", coding_format: str = "wave"
+        self,
+        sample_rate: int,
+        channels: int,
+        *,
+        t_ns: int = 0,
+        sample_format: str = "S16LE",
+        coding_format: str = "wave",
     ) -> None:
         """``/tactile/audio_info`` (audio_common_msgs/msg/AudioInfo), once per recording."""
         if not (isinstance(sample_rate, (int, np.integer)) and 0 < sample_rate < 2**32):
@@ -331,8 +337,23 @@ class RecordingWriter:
         self._seq[cid] = seq + 1
         try:
             record = st.pack(
-                5, length, cid, seq & 0xFFFFFFFF, t, t, _CDR_LE, sec, nsec, len(frame), frame,
-                a[0], a[1], a[2], b[0], b[1], b[2],
+                5,
+                length,
+                cid,
+                seq & 0xFFFFFFFF,
+                t,
+                t,
+                _CDR_LE,
+                sec,
+                nsec,
+                len(frame),
+                frame,
+                a[0],
+                a[1],
+                a[2],
+                b[0],
+                b[1],
+                b[2],
             )
         except (struct.error, IndexError, TypeError) as exc:
             raise RecordingError(f"{TOPICS[role][0]} at t={t} ns: expected two 3-vectors of floats ({exc})") from exc
@@ -374,7 +395,9 @@ class RecordingWriter:
         view[:] = raw
         seq0 = self._seq[cid]
         self._seq[cid] = seq0 + n
-        view[:, 11:15] = (np.arange(seq0, seq0 + n, dtype=np.uint64) & 0xFFFFFFFF).astype("<u4").view(np.uint8).reshape(n, 4)
+        view[:, 11:15] = (
+            (np.arange(seq0, seq0 + n, dtype=np.uint64) & 0xFFFFFFFF).astype("<u4").view(np.uint8).reshape(n, 4)
+        )
         tb = t.astype("<u8").view(np.uint8).reshape(n, 8)
         view[:, 15:23] = tb
         view[:, 23:31] = tb
@@ -427,30 +450,42 @@ class RecordingWriter:
         """``/franka/joint_states`` JointState: position [rad | m], velocity [rad/s], effort [N m]."""
         t, sec, nsec = self._time(t_ns)
         cid = self._role("joints")
-        lists = []
         n = len(names)
-        for label, arr in (("position", position), ("velocity", velocity), ("effort", effort)):
-            values = arr.tolist() if isinstance(arr, np.ndarray) else list(arr)
-            if len(values) not in (0, n):
-                raise RecordingError(
-                    f"{TOPICS['joints'][0]} at t={t} ns: {label} has {len(values)} values, "
-                    f"expected {n} (one per name) or none"
-                )
-            lists.append(values)
-        p, v, e = lists
+        p = position.tolist() if isinstance(position, np.ndarray) else list(position)
+        v = velocity.tolist() if isinstance(velocity, np.ndarray) else list(velocity)
+        e = effort.tolist() if isinstance(effort, np.ndarray) else list(effort)
+        if (len(p) != n and p) or (len(v) != n and v) or (len(e) != n and e):
+            label, bad = next((lb, x) for lb, x in (("position", p), ("velocity", v), ("effort", e)) if x and len(x) != n)
+            raise RecordingError(
+                f"{TOPICS['joints'][0]} at t={t} ns: {label} has {len(bad)} values, expected {n} (one per name) or none"
+            )
         try:
             st, block, frame = _cdr.joint_state_struct(frame_id, tuple(names), len(p), len(v), len(e))
             record = st.pack(
-                5, st.size - 9, cid, self._next_seq(cid), t, t, _CDR_LE, sec, nsec, len(frame), frame,
-                block, len(p), *p, len(v), *v, len(e), *e,
+                5,
+                st.size - 9,
+                cid,
+                self._next_seq(cid),
+                t,
+                t,
+                _CDR_LE,
+                sec,
+                nsec,
+                len(frame),
+                frame,
+                block,
+                len(p),
+                *p,
+                len(v),
+                *v,
+                len(e),
+                *e,
             )
         except (struct.error, TypeError) as exc:
             raise RecordingError(f"{TOPICS['joints'][0]} at t={t} ns: expected float values ({exc})") from exc
         self._add(cid, t, record)
 
-    def write_ep_event(
-        self, t_ns: int, ep: str, kind: str, index: int, params: dict[str, Any] | None = None
-    ) -> None:
+    def write_ep_event(self, t_ns: int, ep: str, kind: str, index: int, params: dict[str, Any] | None = None) -> None:
         """``/tactile/ep_event`` EpEvent: ``kind`` is ``"begin"`` or ``"end"``; params as JSON."""
         if kind not in ("begin", "end"):
             raise RecordingError(f"EP event kind {kind!r}: expected 'begin' or 'end'")
@@ -461,12 +496,12 @@ class RecordingWriter:
         except (TypeError, ValueError) as exc:
             raise RecordingError(f"EP event {ep!r} params: expected JSON-serialisable finite values ({exc})") from exc
         t, _, _ = self._time(t_ns)
-        payload = (
-            _cdr.CdrBuilder().header(t, "").string(ep).string(kind).u32(int(index)).string(params_json).payload()
-        )
+        payload = _cdr.CdrBuilder().header(t, "").string(ep).string(kind).u32(int(index)).string(params_json).payload()
         self._write_payload(TOPICS["ep_event"][0], TOPICS["ep_event"][1], t, payload)
 
-    def write_image(self, topic: str, t_ns: int, jpeg_bytes: bytes, *, frame_id: str = "camera", fmt: str = "jpeg") -> None:
+    def write_image(
+        self, topic: str, t_ns: int, jpeg_bytes: bytes, *, frame_id: str = "camera", fmt: str = "jpeg"
+    ) -> None:
         """sensor_msgs/msg/CompressedImage on ``topic`` (e.g. ``/camera/ext/image/compressed``)."""
         t, _, _ = self._time(t_ns)
         payload = _cdr.CdrBuilder().header(t, frame_id).string(fmt).u8_seq(bytes(jpeg_bytes)).payload()
@@ -535,8 +570,12 @@ class RecordingWriter:
             stats = (
                 struct.pack(
                     "<QHIIII",
-                    self._n_messages, len(self._schemas), len(self._channels), 0,
-                    len(self._metadata_indexes), len(self._chunk_indexes),
+                    self._n_messages,
+                    len(self._schemas),
+                    len(self._channels),
+                    0,
+                    len(self._metadata_indexes),
+                    len(self._chunk_indexes),
                 )
                 + struct.pack("<QQ", max(self._t_min, 0), max(self._t_max, 0))
                 + struct.pack("<I", len(counts))

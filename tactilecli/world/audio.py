@@ -177,7 +177,8 @@ class AudioEngine:
                 noise = self._gather(table, hi - lo) * env[lo:hi].astype(np.float32)
                 for c in range(self.n_mics):
                     out[c, lo:hi] += noise * (0.8 + 0.2 * c)
-        return out.T * self.gain
+        out *= np.float32(self.gain)
+        return out.T
 
     def _modal(self, out: np.ndarray, n: int, exc: Excitation, noise_env: dict[str, np.ndarray]) -> None:
         m = self.freq.size
@@ -202,7 +203,7 @@ class AudioEngine:
             return
         idx = np.flatnonzero(mask)
         # excitation per mode on the active samples
-        x = np.zeros((m, idx.size), np.float64)
+        x = np.zeros((m, idx.size), np.float32)
         pos = np.searchsorted(idx, smp)
         if smp.size:
             amp = np.zeros((m, smp.size))
@@ -228,15 +229,23 @@ class AudioEngine:
         breaks = np.flatnonzero(np.diff(idx) > 1) + 1
         starts = np.concatenate([[0], breaks])
         ends = np.concatenate([breaks, [idx.size]])
-        y = np.zeros((m, idx.size), np.float64)
+        y = np.zeros((m, idx.size), np.float32)
+        ring = (6.0 * self.decay * self.fs).astype(np.int64) + 1  # samples until a mode is 60 dB down
+        last_run = idx[-1] == n - 1
+        new_state = np.zeros_like(self.state)
         for s, e in zip(starts, ends):
             carry = idx[s] == 0 and self.tail_left > 0
             for k in range(m):
+                nz = np.flatnonzero(x[k, s:e])
+                if nz.size == 0 and not (carry and self.state[k] != 0):
+                    continue
+                stop = min(e, s + int(ring[k]) + (int(nz[-1]) if nz.size else 0))
                 zi = np.array([self.poles[k] * self.state[k]]) if carry else np.zeros(1, np.complex128)
-                yk, zf = lfilter([1.0], [1.0, -self.poles[k]], x[k, s:e], zi=zi)
-                y[k, s:e] = yk.real
-                if e == idx.size and idx[-1] == n - 1:
-                    self.state[k] = yk[-1]
+                yk, _ = lfilter([1.0], [1.0, -self.poles[k]], x[k, s:stop], zi=zi)
+                y[k, s:stop] = yk.real
+                if e == idx.size and last_run and stop == e:
+                    new_state[k] = yk[-1]
+        self.state = new_state
         if idx[-1] == n - 1:
             last_start = int(idx[starts[-1]])
             # ringing continues into the next chunk until the tail of the last excitation ends
@@ -244,10 +253,10 @@ class AudioEngine:
                            [int(np.flatnonzero(v > 1e-7)[-1]) for v in dense.values()] + [last_start - 1])
             self.tail_left = max(last_exc + self.max_tail - n, 0) if last_exc >= 0 else max(self.tail_left - n, 0)
         else:
-            self.state[:] = 0
             self.tail_left = 0
-        mixed = (self.mode_gain @ y) * VELOCITY_SCALE
-        out[:, idx] += mixed.astype(np.float32)
+        mixed = (self.mode_gain.astype(np.float32) * np.float32(VELOCITY_SCALE)) @ y
+        for s, e in zip(starts, ends):
+            out[:, idx[s]:idx[s] + (e - s)] += mixed[:, s:e]
         # the contact force pulse itself (a thump of length t_c), heard through the structure
         for s0, j, t in zip(smp, imp, tc):
             length = max(int(t * self.fs), 1)
@@ -258,7 +267,10 @@ class AudioEngine:
 
 def to_int16(audio: np.ndarray) -> np.ndarray:
     """Full scale 1.0 -> int16 with clipping at full scale. [shape=(n, ch)]."""
-    return np.clip(np.rint(audio * 32767.0), -32768, 32767).astype(np.int16)
+    x = np.multiply(audio, np.float32(32767.0), dtype=np.float32)
+    np.clip(x, -32768.0, 32767.0, out=x)
+    np.rint(x, out=x)
+    return x.astype(np.int16)
 
 
 def render_contact_audio(obj: ObjectSpec, impulses: np.ndarray, duration_s: float, *,

@@ -38,6 +38,7 @@ class Spec:
     wrench_back_at: int | None = None     # message index from which stamps jump back 1 s
     drop_wrench: tuple[int, int] | None = None  # [i0, i1) wrench messages left out
     compression: str = "zstd"
+    no_velocity: bool = False             # leave out /franka/ee_velocity
 
 
 def audio_signal(spec: Spec) -> np.ndarray:
@@ -95,18 +96,28 @@ def write(path: Path, spec: Spec | None = None) -> Path:
             else:
                 order.append(k)
                 k += 1
-        for k in order:
-            if k in spec.drop_chunks:
-                continue
-            t = T0_NS + (k * spec.chunk * NS + spec.sample_rate // 2) // spec.sample_rate
-            if spec.jitter_ns:
-                t += int(rng.integers(-spec.jitter_ns, spec.jitter_ns + 1))
-            data = audio[k * spec.chunk:(k + 1) * spec.chunk]
-            w.write_audio(t, data)
-            if k in spec.dup_chunks:
+        # Streams interleaved in blocks of ~0.25 s, as a recorder writes them.
+        block = int(0.25 * spec.sample_rate / spec.chunk) + 1
+        wsel = np.flatnonzero(keep)
+        for b0 in range(0, len(order), block):
+            for k in order[b0:b0 + block]:
+                if k in spec.drop_chunks:
+                    continue
+                t = T0_NS + (k * spec.chunk * NS + spec.sample_rate // 2) // spec.sample_rate
+                if spec.jitter_ns:
+                    t += int(rng.integers(-spec.jitter_ns, spec.jitter_ns + 1))
+                data = audio[k * spec.chunk:(k + 1) * spec.chunk]
                 w.write_audio(t, data)
-        w.write_wrench_series(w_stamps[keep], wrench[keep, :3], wrench[keep, 3:])
-        w.write_twist_series(stamps, twist[:, :3], twist[:, 3:])
+                if k in spec.dup_chunks:
+                    w.write_audio(t, data)
+            t_lo = b0 * spec.chunk / spec.sample_rate
+            t_hi = (b0 + block) * spec.chunk / spec.sample_rate if b0 + block < len(order) else np.inf
+            tt = np.arange(stamps.shape[0]) / spec.rate_hz
+            sel = (tt >= t_lo) & (tt < t_hi)
+            ws = wsel[sel[wsel]]
+            w.write_wrench_series(w_stamps[ws], wrench[ws, :3], wrench[ws, 3:])
+            if not spec.no_velocity:
+                w.write_twist_series(stamps[sel], twist[sel, :3], twist[sel, 3:])
         for idx, (ep, b, e) in enumerate(spec.eps):
             w.write_ep_event(T0_NS + int(b * NS), ep, "begin", idx, {"amplitude": 0.1})
             w.write_ep_event(T0_NS + int(e * NS), ep, "end", idx)

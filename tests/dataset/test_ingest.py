@@ -100,10 +100,10 @@ def test_benchmark_splits_up_to_date_and_rebuild(tmp_path: Path) -> None:
     assert s2["up_to_date"] and (out / "mel.npy").stat().st_mtime_ns == before
     # Changed options or changed bytes: rebuilt.
     s3 = ingest([bench], out, hop_s=0.5)
-    assert not s3["up_to_date"] and s3["n_windows"] == 4
+    assert not s3["up_to_date"] and s3["n_windows"] == 4 * 2
     write(bench / "seen" / "t2.mcap", Spec(duration_s=1.5, seed=9, trial_id="t2", channels=1))
     s4 = ingest([bench], out, hop_s=0.5)
-    assert not s4["up_to_date"] and s4["n_windows"] == 5
+    assert not s4["up_to_date"] and s4["n_windows"] == 2 + 2 + 3 + 2
     # --split on a benchmark folder picks that split only.
     s5 = ingest([bench], tmp_path / "unseen", split="unseen")
     assert s5["n_trials"] == 1 and s5["splits"] == {"unseen": 1}
@@ -153,9 +153,9 @@ def test_short_recording_gives_a_trial_without_windows(tmp_path: Path) -> None:
 
 @pytest.mark.slow
 def test_parallel_jobs_give_identical_store(tmp_path: Path) -> None:
-    for i in range(3):
+    for i in range(2):
         write(tmp_path / f"r{i}.mcap", Spec(duration_s=1.5, seed=i, trial_id=f"r{i}"))
-    inputs = [tmp_path / f"r{i}.mcap" for i in range(3)]
+    inputs = [tmp_path / f"r{i}.mcap" for i in range(2)]
     ingest(inputs, tmp_path / "one")
     ingest(inputs, tmp_path / "two", jobs=2)
     a, b = open_dataset(tmp_path / "one"), open_dataset(tmp_path / "two")

@@ -34,7 +34,7 @@ def test_capture_command_on_franky_sim_with_world(franky_sim, tmp_path: Path) ->
     assert np.median(dt) == pytest.approx(10.0, abs=0.5)
     assert [e.ep for e in rec.events] == ["tap_table", "tap_table"]
     assert rec.metadata["tactilecli.object"]["object_id"] == "jar-01"
-    assert rec.metadata["tactilecli.trial"]["driver"] == "franky+world"
+    assert rec.metadata["tactilecli.trial"]["world_object_id"] == "jar-01"
     assert np.abs(rec.wrench.values[:, 2]).max() > 0.5  # the world's jar of water weighs on the hand
     assert rec.audio.samples.shape[1] == 2 and np.abs(rec.audio.samples).max() > 0
     # and ingest reads it
@@ -46,17 +46,56 @@ def test_capture_command_on_franky_sim_with_world(franky_sim, tmp_path: Path) ->
 
 
 def test_capture_command_refuses_unsafe_schedule_before_moving(franky_sim, tmp_path: Path) -> None:
+    """Error paths in-process (CliRunner): exit 1 and one line naming the value and the limit."""
+    from typer.testing import CliRunner
+
+    from tactilecli.cli.main import app
+
     cfg = tmp_path / "slow.yaml"
     cfg.write_text("limits:\n  max_joint_velocity_rad_s: 0.2\n")
     out = tmp_path / "refused.mcap"
-    cmd = [*CLI, "capture", "--driver", "franky", "--robot", franky_sim.host, "--mic", "wav:/nonexistent.wav",
-           "--driver-config", str(cfg), "--object", "jar-01", "--eps", "swing", "--out", str(out)]
-    res = subprocess.run(cmd, capture_output=True, text=True, timeout=120, env={**os.environ, "COLUMNS": "300"})
-    assert res.returncode == 1
-    assert "no such file" in res.stderr  # the WAV microphone is checked before anything connects
-    cmd[cmd.index("wav:/nonexistent.wav")] = "world"
+    args = ["capture", "--driver", "franky", "--robot", franky_sim.host, "--mic", "wav:/nonexistent.wav",
+            "--driver-config", str(cfg), "--object", "jar-01", "--eps", "swing", "--out", str(out)]
+    runner = CliRunner()
+    res = runner.invoke(app, args)
+    assert res.exit_code == 1
+    assert "no such file" in res.output  # the WAV microphone is checked before anything connects
+    args[args.index("wav:/nonexistent.wav")] = "world"
     cfg.write_text("limits:\n  max_joint_velocity_rad_s: 0.2\nworld: true\n")
-    res = subprocess.run(cmd, capture_output=True, text=True, timeout=120, env={**os.environ, "COLUMNS": "300"})
-    assert res.returncode == 1, res.stderr
-    assert "swing" in res.stderr and "max_joint_velocity_rad_s=0.2" in res.stderr and "refused before moving" in res.stderr
+    res = runner.invoke(app, args)
+    assert res.exit_code == 1, res.output
+    text = " ".join(res.output.split())
+    assert "swing" in text and "max_joint_velocity_rad_s=0.2" in text and "refused before moving" in text
     assert not out.exists()
+    cfg.write_text("limits:\n  speed: 1\n")
+    res = runner.invoke(app, args)
+    assert res.exit_code == 1 and "limits.speed: unknown key" in res.output
+
+
+def test_ctrl_c_stops_the_arm_and_finalises_the_recording(franky_sim, tmp_path: Path) -> None:
+    import signal
+    import time
+
+    out = tmp_path / "interrupted.mcap"
+    cfg = tmp_path / "sim.json"
+    cfg.write_text(json.dumps({"world": True}))
+    cmd = [*CLI, "capture", "--driver", "franky", "--robot", franky_sim.host, "--mic", "world",
+           "--driver-config", str(cfg), "--object", "jar-01", "--eps", "tap_table", "--preset", "small",
+           "--out", str(out)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and not (out.exists() and out.stat().st_size > 20_000):
+            assert proc.poll() is None, proc.communicate()[1][-2000:]
+            time.sleep(0.2)
+        time.sleep(1.0)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, err[-2000:]
+    assert "interrupted" in err
+    rec = read_recording(out)
+    assert rec.joints is not None and rec.joints.stamps_ns.size > 50
+    assert not rec.warnings or all("recovered" not in w for w in rec.warnings)  # closed cleanly, not recovered

@@ -68,7 +68,7 @@ def _wav(path, seconds: float = 2.0) -> None:
 def test_capture_on_franky_sim_reads_back(franky_sim, tmp_path) -> None:
     _wav(tmp_path / "mic.wav")
     robot = FrankyRobot(franky_sim.host, FrankyConfig.from_dict(FAST))
-    mic = WavMicrophone(tmp_path / "mic.wav")
+    mic = WavMicrophone(tmp_path / "mic.wav", clock=robot.clock_ns)
     out = tmp_path / "trial.mcap"
     sched = schedule_from_procedures(short_schedule())
     meta = {"tactilecli.object": {"object_id": "unknown"}, "tactilecli.trial": {"trial_id": "sim-0", "driver": "franky"}}
@@ -86,6 +86,8 @@ def test_capture_on_franky_sim_reads_back(franky_sim, tmp_path) -> None:
     eps = [(e.ep, e.kind) for e in rec.events]
     assert eps == [("tap_table", "begin"), ("tap_table", "end"), ("swing", "begin"), ("swing", "end")]
     assert rec.audio is not None and rec.audio.channels == 2 and rec.audio.n_chunks > 10
+    audio_s = rec.audio.samples.shape[0] / 44100  # the WAV is paced by the robot clock
+    assert audio_s == pytest.approx(span_s, abs=0.1)
     # the gripper closed on the grasp (finger joint = half the width) and opened at release
     finger = rec.joints.position[:, 7]
     assert finger.min() < 0.035 and finger[-1] > 0.035

@@ -37,11 +37,11 @@ def test_triplet_positive_and_differentiable_when_mixed() -> None:
     labels = torch.tensor([[i % 4, i % 3, i % 3, i % 2] for i in range(6)])
     anchors = {a: F.normalize(torch.randn(len(AXIS_CLASSES[a]), 8), dim=1) for a in AXES}
     loss, parts = triplet_loss(emb, anchors, labels, margin=0.2)
-    assert float(loss) > 0 and set(parts) == set(AXES)
+    assert float(loss.detach()) > 0 and set(parts) == set(AXES)
     loss.backward()
     assert emb.grad is not None and emb.grad.abs().sum() > 0
     loss2, _ = triplet_loss(emb, anchors, labels, margin=0.2, object_anchored=True)
-    assert float(loss2) > float(loss)
+    assert float(loss2) > float(loss.detach())
 
 
 def test_triplet_with_one_class_in_batch_is_zero_not_nan() -> None:

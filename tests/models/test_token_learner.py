@@ -97,12 +97,18 @@ def test_nograd_path_matches_full_path_and_trains_encoder_through_selected() -> 
     (a.embedding * target).sum().backward()
     (b.embedding * target).sum().backward()
     ga = dict(full.named_parameters())
+    t = batch["window_valid"].shape[1]
+    picked = {fast.config.modalities[int(m)] for m in (b.idx // t)[b.ok].unique()}
+    assert picked
     for name, p in fast.named_parameters():
         if name.startswith(("fuse", "topk", "project")):
             # the scorer and the projections see every token in both paths
             torch.testing.assert_close(p.grad, ga[name].grad, rtol=1e-3, atol=1e-5)
-        if name.startswith("encoders.vibro"):
-            assert p.grad is not None and p.grad.abs().sum() > 0, name
+        if name.startswith("encoders."):
+            # an encoder learns through its selected tokens only (the no-grad trade-off)
+            has = p.grad is not None and bool(p.grad.abs().sum() > 0)
+            assert has == (name.split(".")[1] in picked), name
+            assert (ga[name].grad is not None) and bool(ga[name].grad.abs().sum() > 0), name
 
 
 def test_batchnorm_with_nograd_is_refused() -> None:

@@ -43,15 +43,15 @@ class EpisodeResult:
 
 
 class DoubleEnv:
-    def __init__(self, task: str, *, objects: str, seed: int, n_objects: int = 3, size: int = 48,
-                 workdir: Path, radius: float = 0.08) -> None:
+    def __init__(self, task: str, *, objects: str, seed: int, image_size: tuple[int, int] = (48, 48), n_mics: int = 2,
+                 n_objects: int = 3, workdir: Path, radius: float = 0.08) -> None:
         if task != "rearrange":
             raise ValueError(task)
         self.rng = np.random.default_rng(seed)
-        order = self.rng.permutation(len(OBJECTS))[:n_objects]
-        self.specs = [OBJECTS[i] for i in order]
-        self.slots = [int(i) for i in order]
-        self.size = size
+        self.n_objects = n_objects
+        self.size = image_size[0]
+        self.n_mics = n_mics
+        self.closed = False
         self.workdir = workdir
         self.radius = radius
         self.explorations: list[tuple[int, tuple[str, ...] | None]] = []
@@ -65,12 +65,16 @@ class DoubleEnv:
             img[10:30, 10 + 5 * k:30 + 5 * k, c % 3] = 200
         self.frames.append(img)
         wrist = np.clip(img.astype(np.int16) + 20, 0, 255).astype(np.uint8)
-        mel = self.rng.normal(-40, 5, (2, 64, 139)).astype(np.float32)
+        mel = self.rng.normal(-40, 5, (self.n_mics, 64, 139)).astype(np.float32)
         objs = [SceneObject(s["object_id"], np.array([0.4 + 0.1 * k, -0.2 + 0.2 * k, 0.05], np.float32), dict(s))
                 for s, k in zip(self.specs, self.slots, strict=True)]
         return Observation(self.q.copy(), img, wrist, mel, objs)
 
     def reset(self) -> Observation:
+        order = self.rng.permutation(len(OBJECTS))[: self.n_objects]
+        self.specs = [OBJECTS[i] for i in order]
+        self.slots = [int(i) for i in order]
+        self.frames = []
         self.q = self.rng.normal(0, 0.05, 8).astype(np.float32)
         self.current = 0
         self.placed: list[dict[str, Any]] = []
@@ -107,6 +111,9 @@ class DoubleEnv:
                          "executed_strategy": "none", "success": False, "reason": "never placed"})
         return EpisodeResult(all(r["expected_strategy"] == r["executed_strategy"] for r in rows),
                              all(r["success"] for r in rows), rows)
+
+    def close(self) -> None:
+        self.closed = True
 
     def render_strip(self) -> np.ndarray:
         idx = np.linspace(0, len(self.frames) - 1, 4).astype(int)

@@ -16,12 +16,16 @@ from tests.recording.conftest import write_trial
 FIX = Path(__file__).resolve().parents[2] / "fixtures" / "recordings"
 
 
+@pytest.mark.slow
 def test_inspect_json_in_a_real_process(tmp_path: Path) -> None:
     path = tmp_path / "t.mcap"
     write_trial(path, seconds=2.0)
     out = subprocess.run(
         [sys.executable, "-m", "tactilecli.cli.main", "inspect", str(path), "--json"],
-        capture_output=True, text=True, check=True, timeout=60,
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=60,
     )
     doc = json.loads(out.stdout)
     topics = {t["topic"]: t for t in doc["topics"]}

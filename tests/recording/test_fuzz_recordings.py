@@ -2,7 +2,8 @@
 
 Thousands of randomly truncated, byte-flipped, spliced and shuffled versions of small recordings
 (every chunk compression, an unchunked-style uncompressed file, a ROS 1 bag) go through
-read_recording (strict and permissive topic maps) and inspect_recording.
+read_recording (a permissive topic map, so every surviving stream is decoded) and
+inspect_recording: 4 x 600 examples.
 """
 
 from __future__ import annotations
@@ -63,11 +64,8 @@ _DIR = Path(tempfile.mkdtemp(prefix="tactilecli-fuzz-"))
 def _check(data: bytes, suffix: str) -> None:
     path = _DIR / f"f{os.getpid()}{suffix}"
     path.write_bytes(data)
-    for call in (
-        lambda: read_recording(path),
-        lambda: read_recording(path, PERMISSIVE),
-        lambda: inspect_recording(path),
-    ):
+    # The permissive map decodes whatever streams survive; strict-map errors are tested elsewhere.
+    for call in (lambda: read_recording(path, PERMISSIVE), lambda: inspect_recording(path)):
         try:
             call()
         except TactileError:
@@ -79,7 +77,7 @@ def _suffix(name: str) -> str:
 
 
 FUZZ = settings(
-    max_examples=500,
+    max_examples=600,
     deadline=timedelta(seconds=5),
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
     derandomize=True,

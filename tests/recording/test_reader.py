@@ -40,7 +40,8 @@ def test_round_trip_values(tmp_path: Path, compression: str) -> None:
     np.testing.assert_array_equal(rec.joints.velocity, truth["q"] * 0.5)
     np.testing.assert_array_equal(rec.joints.effort, truth["q"] * 2.0)
     assert [(e.ep, e.kind, e.index, e.params) for e in rec.events] == [
-        ("swing", "begin", 0, {"amplitude_deg": 24.1}), ("swing", "end", 0, {})
+        ("swing", "begin", 0, {"amplitude_deg": 24.1}),
+        ("swing", "end", 0, {}),
     ]
     assert rec.events[0].t_ns == int(truth["t"][10])
     assert rec.metadata["tactilecli.object"] == {"object_id": "jar-03", "content": "liquid", "fill": "half"}
@@ -129,8 +130,11 @@ def test_missing_topic_lists_the_topics_present(tmp_path: Path) -> None:
     with RecordingWriter(path) as w:
         w.write_wrench(0, (1, 2, 3), (4, 5, 6))
         w.write_message("/other", "std_msgs/msg/String", 0, {"data": "x"})
-    with pytest.raises(TopicMapError, match=r"topic /tactile/audio \(audio, topic map 'tactilecli'\) is not in the "
-                       r"recording; topics there: /franka/ee_wrench \(geometry_msgs/msg/WrenchStamped\), /other"):
+    with pytest.raises(
+        TopicMapError,
+        match=r"topic /tactile/audio \(audio, topic map 'tactilecli'\) is not in the "
+        r"recording; topics there: /franka/ee_wrench \(geometry_msgs/msg/WrenchStamped\), /other",
+    ):
         read_recording(path)
 
 

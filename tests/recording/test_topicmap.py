@@ -49,7 +49,10 @@ def test_yaml_and_toml_maps(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     ("text", "match"),
     [
-        ("wrench: {topic: /ft, feild: wrench}\n", r"unknown key 'wrench.feild' \(expected one of: field, required, topic\)"),
+        (
+            "wrench: {topic: /ft, feild: wrench}\n",
+            r"unknown key 'wrench.feild' \(expected one of: field, required, topic\)",
+        ),
         ("wrenh: {topic: /ft}\n", r"unknown key 'wrenh'"),
         ("wrench: {topic: ft}\n", r"key 'wrench.topic': 'ft' does not match"),
         ("audio_info: {sample_rate: -3, channels: 1}\n", r"key 'audio_info.sample_rate': -3 is less than the minimum"),

@@ -70,8 +70,16 @@ def test_rosbags_anyreader_decodes_with_definitions_from_the_file(tmp_path: Path
         for conn, _t, raw in reader.messages():
             msg = reader.deserialize(raw, conn.msgtype)
             if conn.topic == "/franka/ee_velocity":
-                twist.append([msg.twist.linear.x, msg.twist.linear.y, msg.twist.linear.z,
-                              msg.twist.angular.x, msg.twist.angular.y, msg.twist.angular.z])
+                twist.append(
+                    [
+                        msg.twist.linear.x,
+                        msg.twist.linear.y,
+                        msg.twist.linear.z,
+                        msg.twist.angular.x,
+                        msg.twist.angular.y,
+                        msg.twist.angular.z,
+                    ]
+                )
             elif conn.topic == "/tactile/audio":
                 audio.append(msg.audio.data.view("<i2"))
     np.testing.assert_array_equal(np.array(twist), truth["twist"])
@@ -109,11 +117,16 @@ def test_generic_messages_and_images(tmp_path: Path) -> None:
         w.write_message("/goal", "geometry_msgs/msg/PointStamped", 5_000, {"point": {"x": 1.5, "y": -2.0}})
         w.write_image("/camera/ext/image/compressed", 6_000, b"\xff\xd8fakejpeg\xff\xd9", frame_id="ext_camera")
         w.write_message(
-            "/custom", "my_msgs/msg/Thing", 7_000, {"value": 3, "names": ["a", "b"]},
+            "/custom",
+            "my_msgs/msg/Thing",
+            7_000,
+            {"value": 3, "names": ["a", "b"]},
             msgdef="int32 value\nstring[] names\n",
         )
     with path.open("rb") as f:
-        out = {c.topic: m for _s, c, _m, m in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages()}
+        out = {
+            c.topic: m for _s, c, _m, m in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages()
+        }
     assert out["/goal"].point.x == 1.5 and out["/goal"].header.stamp.nanosec == 5_000
     assert bytes(out["/camera/ext/image/compressed"].data) == b"\xff\xd8fakejpeg\xff\xd9"
     assert out["/custom"].value == 3 and list(out["/custom"].names) == ["a", "b"]
@@ -142,7 +155,13 @@ def test_exit_on_exception_still_finalises(tmp_path: Path) -> None:
         (lambda w: w.write_message("/x", "nope_msgs/msg/X", 0, {}), "unknown; pass msgdef="),
         (lambda w: w.write_message("/x", "geometry_msgs/msg/Point", 0, {"w": 1.0}), "w: not a field"),
         (lambda w: w.write_audio_info(sample_rate=0, channels=1), "sample_rate 0"),
-        (lambda w: (w.write_wrench(0, (0, 0, 0), (0, 0, 0)), w.write_message("/franka/ee_wrench", "geometry_msgs/msg/Point", 0, {})), "already has type"),
+        (
+            lambda w: (
+                w.write_wrench(0, (0, 0, 0), (0, 0, 0)),
+                w.write_message("/franka/ee_wrench", "geometry_msgs/msg/Point", 0, {}),
+            ),
+            "already has type",
+        ),
     ],
 )
 def test_bad_calls_raise_recording_error(tmp_path: Path, call, match: str) -> None:  # noqa: ANN001
@@ -168,7 +187,7 @@ def test_metadata_schema_file_and_validation(tmp_path: Path) -> None:
 
     assert json.loads((ROOT / "schemas/recording-metadata.schema.json").read_text()) == METADATA_SCHEMA
     with RecordingWriter(tmp_path / "m.mcap") as w:
-        w.add_metadata("tactilecli.object", {"object_id": "cup-1", "content": "granular", "geometry": "{\"r\": 0.04}"})
+        w.add_metadata("tactilecli.object", {"object_id": "cup-1", "content": "granular", "geometry": '{"r": 0.04}'})
         w.add_metadata("my_lab.notes", {"operator": "ada"})
         with pytest.raises(RecordingError, match=r"metadata 'tactilecli.object' key 'content': 'sand' is not one of"):
             w.add_metadata("tactilecli.object", {"object_id": "cup-1", "content": "sand"})

@@ -154,7 +154,7 @@ def test_demo_resumes_after_a_crash(chain: Chain, quick_report: list[list[Path]]
     chain.calls.clear()
     run_demo(tmp_path / "demo")
     assert [c for c in chain.calls] == [("evaluate", {"split": "seen"})]
-    assert quick_report == [[tmp_path / "demo" / "run"]] * 3
+    assert quick_report == [[tmp_path / "demo" / "run"]] * 2  # the crashed demo never reached it
 
 
 def test_demo_cli_prints_accuracies_and_report(chain: Chain, quick_report: list[list[Path]], tmp_path: Path) -> None:

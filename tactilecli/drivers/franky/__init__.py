@@ -6,7 +6,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 from tactilecli.drivers.base import Microphone, Robot
@@ -17,11 +17,13 @@ from tactilecli.errors import ConfigError
 __all__ = ["FrankyConfig", "FrankyRobot", "make_franky_driver", "make_microphone"]
 
 
-def make_microphone(mic: str | None, audio: Mapping[str, Any] | None = None) -> Microphone:
+def make_microphone(mic: str | None, audio: Mapping[str, Any] | None = None, *,
+                    clock: Callable[[], int] | None = None) -> Microphone:
     """``--mic``: ``wav:PATH`` (a WAV played back), a device index, a name substring, or ``default``.
 
     ``audio`` (driver config section): ``channels`` (default 2, one per fingertip),
-    ``sample_rate`` (44100), ``loop`` (WAV playback loops, default true).
+    ``sample_rate`` (44100), ``loop`` (WAV playback loops, default true). ``clock``: what paces
+    a WAV (the robot's clock; the host clock without it).
     """
     from tactilecli.drivers.audio_devices import SAMPLE_RATE, SoundDeviceMicrophone, WavMicrophone
 
@@ -37,7 +39,7 @@ def make_microphone(mic: str | None, audio: Mapping[str, Any] | None = None) -> 
         raise ConfigError(f"audio.sample_rate: {rate!r} (expected an integer in Hz, e.g. 44100)")
     spec = (mic or "default").strip()
     if spec.startswith("wav:"):
-        return WavMicrophone(spec[4:], loop=bool(audio.get("loop", True)))
+        return WavMicrophone(spec[4:], loop=bool(audio.get("loop", True)), clock=clock)
     return SoundDeviceMicrophone(spec, channels=channels, sample_rate=rate)
 
 
@@ -60,6 +62,6 @@ def make_franky_driver(robot_host: str, mic: str, config: Mapping[str, Any] | No
         aug = WorldAugmentedRobot(robot, obj, seed=seed)
         if mic in (None, "", "default", "world"):
             return aug, aug.microphone
-        return aug, make_microphone(mic, cfg.extra.get("audio"))
-    microphone = make_microphone(mic, cfg.extra.get("audio"))
+        return aug, make_microphone(mic, cfg.extra.get("audio"), clock=robot.clock_ns)
+    microphone = make_microphone(mic, cfg.extra.get("audio"), clock=robot.clock_ns)
     return robot, microphone

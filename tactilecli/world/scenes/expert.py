@@ -41,6 +41,21 @@ def rot_side(phi: float, pitch: float = 0.3) -> np.ndarray:
     return np.column_stack([np.cross(y, z), y, z])  # x up: the hand tilted from "down" about its y axis
 
 
+def rot_side_dir(direction: np.ndarray, pitch: float = 0.3) -> np.ndarray:
+    """Side-grasp orientation approaching along the horizontal ``direction`` (2,)."""
+    d = np.asarray(direction, dtype=float)[:2]
+    d = d / np.linalg.norm(d)
+    return rot_side(float(np.arctan2(d[1], d[0])), pitch)
+
+
+def side_pick_direction(xy: np.ndarray) -> np.ndarray:
+    """Approach direction of a side pick at ``xy``: tangential, the hand coming from the outside
+    of the table (a radial approach would put the wrist over the robot's own base)."""
+    phi = float(np.arctan2(xy[1], xy[0]))
+    tangent = np.array([-np.sin(phi), np.cos(phi)])
+    return -tangent if xy[1] >= 0 else tangent
+
+
 def rot_about_z(rot: np.ndarray, angle: float) -> np.ndarray:
     c, s = np.cos(angle), np.sin(angle)
     return rot @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
@@ -149,6 +164,17 @@ class Expert:
             self.q = q0 + s * (q1 - q0)
             yield self._action()
 
+    def move_to_q(self, q1: np.ndarray, *, duration_s: float | None = None) -> Iterator[np.ndarray]:
+        """Minimum-jerk joint-space move to ``q1`` (7,) rad."""
+        q0 = self.q.copy()
+        if duration_s is None:
+            duration_s = max(0.8, float(np.max(np.abs(q1 - q0))) / 1.2)
+        n = max(1, int(round(duration_s * CONTROL_HZ)))
+        for k in range(1, n + 1):
+            s = k / n
+            self.q = q0 + (10 * s**3 - 15 * s**4 + 6 * s**5) * (q1 - q0)
+            yield self._action()
+
     def grip(self, width: float, steps: int | None = None) -> Iterator[np.ndarray]:
         self.width = float(np.clip(width, 0.0, MAX_WIDTH))
         for _ in range(steps if steps is not None else self.cfg.settle_steps):
@@ -189,12 +215,20 @@ class Expert:
             yield from self.move_joint(grasp_p + [0, 0, cfg.approach_m], rot)
             yield from self.move(grasp_p, rot, duration_s=0.8)
         else:
-            rot = rot_side(phi)
+            rot = rot_side_dir(side_pick_direction(pos[:2]))
             z = float(np.clip(pos[2], 0.045, top_z - 0.025))
             grasp_p = np.array([pos[0], pos[1], z])
             back = -rot[:, 2] * cfg.approach_m
-            yield from self.move_joint(grasp_p + back + [0, 0, 0.08], rot)
-            yield from self.move(grasp_p + back, rot, duration_s=0.7)
+            back[2] = 0.0
+            # Solve the low stand-off pose first (all seeds), carry that posture up to a point
+            # high above it, turn the hand there in joint space, then go down and in along
+            # straight lines in the same posture family.
+            low = grasp_p + back
+            q_low = self.solve(low, rot)
+            high = np.array([low[0], low[1], cfg.lift_z_m])
+            q_high, _ = self.sim.solve_ik(high, rot, q_low, scratch=self._scratch, iters=150, rest=q_low)
+            yield from self.move_to_q(q_high)
+            yield from self.move(low, rot)
             yield from self.move(grasp_p, rot, duration_s=0.8)
         yield from self.grip(width - cfg.squeeze_m)
         yield from self.move(grasp_p + [0, 0, 0.06], rot, duration_s=0.6)
@@ -208,6 +242,8 @@ class Expert:
         # The k-th object into this place stands beside those already there.
         k = sum(1 for j in range(len(self.sim.specs)) if j != i and region.contains_xy(self.sim.object_pose(j)[0][:2]))
         dx, dy = PLACE_OFFSETS[min(k, len(PLACE_OFFSETS) - 1)]
+        if place == "recycle":
+            dy = -abs(dy)  # the bin is on the robot's right: "far" is -y
         cx, cy = region.center[0] + dx, region.center[1] + dy
         phi = float(np.arctan2(cy, cx))
         rot = rot_top(phi) if grasp == "top" else rot_side(phi)
@@ -216,13 +252,15 @@ class Expert:
         hold_dz = float(tcp[2] - obj[2])  # TCP height above the object's centre while held
         if place == "recycle":
             bottom_z = region.wall_z + 0.03
-            dy = -np.sign(region.center[1]) * abs(dy)  # the bin is on the right: far is -y
         else:
             bottom_z = region.floor_z + 0.008
         goal = np.array([cx, cy, bottom_z + spec.height_m / 2 + hold_dz])
         high = np.array([cx, cy, max(cfg.lift_z_m, goal[2] + 0.1)])
-        yield from self.move_joint(high, rot)
-        yield from self.move(goal, rot, duration_s=1.0)
+        # Carry along a straight line at carry height (joint-space moves may swing the arm
+        # through other objects when the posture changes).
+        yield from self.move(high, rot)
+        yield from self.move(goal, rot, duration_s=1.2)
+        yield from self.idle(4)  # let the swing of the carry die out before letting go
         yield from self.grip(min(MAX_WIDTH, 2 * spec.radius_m + cfg.open_margin_m))
         # Straight up: the open fingers slide past the object's top (retreating backwards
         # through a full slot would sweep the hand across the object in front).

@@ -45,7 +45,7 @@ SINK = Region("sink", (0.58, -0.40), (0.10, 0.10), 0.0, 0.05, (0.6, 0.6, 0.62, 1
 #: Where the k-th object put into one place stands, offset from the place's centre (x, y) (m):
 #: a slot holds two objects one behind the other (the far one first, so that the hand, which
 #: is 20 cm wide across its fingers, never sweeps past a placed object), the bin takes more.
-PLACE_OFFSETS: tuple[tuple[float, float], ...] = ((0.0, 0.04), (0.0, -0.04), (0.04, 0.0))
+PLACE_OFFSETS: tuple[tuple[float, float], ...] = ((0.0, 0.035), (0.0, -0.035), (0.04, 0.0))
 
 #: Every placement target by name (strategy suffixes).
 PLACES: dict[str, Region] = {**SHELF_SLOTS, "recycle": BIN}

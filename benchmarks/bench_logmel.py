@@ -1,0 +1,97 @@
+"""Log-mel benchmark: the toolkit's batched torch front end vs. librosa called per window.
+
+    .venv/bin/python benchmarks/bench_logmel.py [--windows 512] [--mics 2] [--repeats 3]
+
+Both compute 64-band log-mel (n_fft 1024, hop 320, Hann, Slaney, 50-14000 Hz, power_to_db ref 1,
+amin 1e-10, no top_db) of 0.5 s windows (22 050 samples at 44.1 kHz) cut from one stream with
+0.25 s hop, as ingest does. The alternative is the loop a user would write:
+``librosa.power_to_db(librosa.feature.melspectrogram(y=window, ...))`` per window, with the
+window's mics as one (n_mics, 22050) array. Both are warmed up first; best of ``repeats``.
+Prints one JSON document: times, windows per second, the ratio, thread counts and the largest
+difference between the two results in dB.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import time
+
+import librosa
+import numpy as np
+import torch
+
+from tactilecli.features.logmel import LogMel, LogMelConfig
+
+
+def windows(n_windows: int, mics: int, seed: int = 0) -> np.ndarray:
+    """int16 [shape=(n_windows, mics, 22050)] cut with 11 025-sample hop from a sensor-like stream."""
+    rng = np.random.default_rng(seed)
+    n = 11025 * (n_windows + 1)
+    t = np.arange(n) / 44100
+    stream = np.zeros((mics, n))
+    for c in range(mics):
+        stream[c] = 0.1 * np.sin(2 * np.pi * (300 + 200 * c) * t) * (1 + np.sin(2 * np.pi * 0.5 * t))
+        stream[c] += 0.02 * rng.standard_normal(n)
+    q = np.clip(np.rint(stream * 32767), -32768, 32767).astype(np.int16)
+    idx = np.arange(n_windows)[:, None] * 11025 + np.arange(22050)[None, :]
+    return np.ascontiguousarray(q[:, idx].transpose(1, 0, 2))
+
+
+def best(fn, repeats: int) -> tuple[float, object]:
+    out = fn()
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t0)
+    return min(times), out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--windows", type=int, default=512)
+    ap.add_argument("--mics", type=int, default=2)
+    ap.add_argument("--repeats", type=int, default=3)
+    args = ap.parse_args()
+    q = windows(args.windows, args.mics)
+    x = q.astype(np.float32) / 32768.0
+    cfg = LogMelConfig()
+    kw = cfg.librosa_kwargs()
+
+    def librosa_loop() -> np.ndarray:
+        return np.stack([librosa.power_to_db(librosa.feature.melspectrogram(y=w, **kw), ref=1.0, amin=1e-10,
+                                             top_db=None) for w in x])
+
+    lm = LogMel(cfg)
+    out = np.empty((args.windows, args.mics, 64, 69), np.float32)
+    threads_all = torch.get_num_threads()
+    t_ours_all, _ = best(lambda: lm.into(q, out), args.repeats)
+    ours_all = out.copy()
+    torch.set_num_threads(1)
+    t_ours_1, _ = best(lambda: lm.into(q, out), args.repeats)
+    torch.set_num_threads(threads_all)
+    t_lib, ref = best(librosa_loop, max(1, args.repeats - 1))
+    diff = float(np.abs(ours_all - ref).max())
+    n = args.windows
+    print(json.dumps({
+        "benchmark": "logmel",
+        "windows": n, "mics": args.mics, "samples_per_window": 22050, "frames": 69, "mel_bands": 64,
+        "ours_s": round(t_ours_all, 4), "ours_threads": threads_all,
+        "ours_1thread_s": round(t_ours_1, 4),
+        "librosa_per_window_s": round(t_lib, 4),
+        "ours_windows_per_s": round(n / t_ours_all, 1),
+        "librosa_windows_per_s": round(n / t_lib, 1),
+        "speedup": round(t_lib / t_ours_all, 2),
+        "speedup_1thread": round(t_lib / t_ours_1, 2),
+        "max_abs_diff_db": diff,
+        "machine": {"cpus": os.cpu_count(), "processor": platform.processor() or platform.machine(),
+                    "torch": torch.__version__, "librosa": librosa.__version__,
+                    "loadavg_1min": round(os.getloadavg()[0], 2)},
+    }, indent=2))
+
+
+if __name__ == "__main__":
+    main()

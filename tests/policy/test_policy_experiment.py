@@ -1,0 +1,55 @@
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from tactilecli.errors import ConfigError
+from tactilecli.policy import VARIANTS, run_policy_experiment
+from tests.policy.conftest import TINY
+from tests.policy.scene_double import DoubleEnv
+
+
+def test_six_paper_configurations() -> None:
+    assert [v.name for v in VARIANTS] == ["none", "no-position", "tactile-vision", "text-vision",
+                                          "text-vision-tactile", "oracle"]
+    assert [v.vibro for v in VARIANTS] == [True, True, False, False, True, True]
+
+
+def test_experiment_layout_and_reuse(tmp_path: Path, demoset: Path, rep_run: Path) -> None:
+    made: list[DoubleEnv] = []
+
+    def factory(task: str, **kw: object) -> DoubleEnv:
+        env = DoubleEnv(task, workdir=tmp_path, **kw)  # type: ignore[arg-type]
+        made.append(env)
+        return env
+
+    out = tmp_path / "exp"
+    doc = run_policy_experiment("rearrange", demoset, out, seeds=[0, 1], rep=rep_run, episodes=1, overrides=TINY,
+                                variants=["none", "oracle"], env_factory=factory)
+    assert json.loads((out / "experiment.json").read_text()) == json.loads(json.dumps(doc))
+    assert [v["name"] for v in doc["variants"]] == ["none", "oracle"]
+    for v in doc["variants"]:
+        assert set(v["per_seed"]) == {"0", "1"}
+        for split in ("seen", "unseen"):
+            s = v["summary"][split]
+            assert s["decision"]["total"] == 6  # 2 seeds x 1 episode x 3 objects
+            assert s["decision"]["success"] == sum(v["per_seed"][k][split]["decision"]["success"] for k in ("0", "1"))
+        for seed in (0, 1):
+            assert (out / "runs" / v["name"] / f"seed{seed}" / "model.safetensors").is_file()
+    table = (out / "table.md").read_text()
+    assert "| Baseline w/o context |" in table and "| Oracle w/ GT text context |" in table
+    assert "**Seen objects**" in table and "**Unseen objects**" in table
+    n_envs = len(made)
+    again = run_policy_experiment("rearrange", demoset, out, seeds=[0, 1], rep=rep_run, episodes=1, overrides=TINY,
+                                  variants=["none", "oracle"], env_factory=factory)
+    assert len(made) == n_envs  # finished runs and evaluations are reused, not redone
+    assert again["variants"] == doc["variants"]
+
+
+def test_experiment_errors(tmp_path: Path, demoset: Path) -> None:
+    with pytest.raises(ConfigError, match="--seeds: empty"):
+        run_policy_experiment("rearrange", demoset, tmp_path, seeds=[])
+    with pytest.raises(ConfigError, match=r"--variants \['onehot'\]"):
+        run_policy_experiment("rearrange", demoset, tmp_path, seeds=[0], variants=["onehot"])  # needs ce_rep

@@ -1,0 +1,73 @@
+"""End to end on a real tiny run: train_rep (tiny preset) on a small learnable store, evaluate,
+decode (paraphrases, strict, streaming), embed, then `tactilecli report` in a subprocess."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from tactilecli.report.tables import fmt_mean_std
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
+    from tactilecli.evaluate import decode, embed, evaluate
+    from tactilecli.train import train_rep
+    from tests.train.synth import make_dataset
+
+    root = tmp_path_factory.mktemp("e2e")
+    ds = make_dataset(root / "dataset", per_config={"train": 3, "seen": 1, "unseen": 1}, windows_per_ep=2, n_mics=1)
+    run = root / "run"
+    train_rep(ds, run, preset="tiny", seed=0)
+    for split in ("seen", "unseen"):
+        evaluate(run, ds, split=split)
+        for vocab in ("paraphrases", "strict"):
+            decode(run, ds, split=split, vocab=vocab)
+        decode(run, ds, split=split, stream=True, every_s=2.0)
+        embed(run, ds, split=split)
+    return run, ds
+
+
+@pytest.mark.slow
+def test_report_of_a_real_run(tiny_run: tuple[Path, Path], tmp_path: Path) -> None:
+    run, _ = tiny_run
+    out = tmp_path / "report"
+    env = {**os.environ, "HF_HUB_OFFLINE": "1"}
+    proc = subprocess.run([sys.executable, "-m", "tactilecli.cli.main", "report", str(run), "--out", str(out), "--json"],
+                          capture_output=True, text=True, timeout=600, env=env, check=False)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    doc = json.loads(proc.stdout)
+    assert doc["sections"] == ["accuracy", "confusion", "vocab", "stream", "embedding", "tokens", "training", "paper"]
+    assert list(doc["omitted"]) == ["Policy results"]
+    # the table shows exactly what evaluate wrote
+    ev = json.loads((run / "eval" / "unseen.json").read_text())
+    rows = list(csv.DictReader(io.StringIO((out / "tables" / "runs-accuracy.csv").read_text())))
+    row = next(r for r in rows if r["Method (split)"] == "run (U)")
+    assert row["Material"] == fmt_mean_std(ev["accuracy"]["material"]) and row["Avg."] == fmt_mean_std(ev["accuracy"]["mean"])
+    figures = {Path(f).name for f in doc["figures"]}
+    assert {"token-timeline.png", "token-eps-seen.png", "embedding-seen.png", "stream.png", "vocab-run.png"} <= figures
+    page = (out / "index.html").read_text()
+    assert "EP segments and streams from the run" in page, "the timeline is drawn from the run's dataset"
+    vocab = list(csv.DictReader(io.StringIO((out / "tables" / "vocab.csv").read_text())))
+    assert [r["Run / vocabulary"] for r in vocab] == ["run / training (from RUN/eval)", "run / paraphrases", "run / strict"]
+
+
+def test_bad_run_file_fails_in_a_subprocess(tiny_run: tuple[Path, Path], tmp_path: Path) -> None:
+    run, _ = tiny_run
+    bad = tmp_path / "run"
+    (bad / "eval").mkdir(parents=True)
+    doc = json.loads((run / "eval" / "seen.json").read_text())
+    doc["accuracy"]["fill"] = "high"
+    (bad / "eval" / "seen.json").write_text(json.dumps(doc))
+    proc = subprocess.run([sys.executable, "-m", "tactilecli.cli.main", "report", str(bad), "--out", str(tmp_path / "r")],
+                          capture_output=True, text=True, timeout=300, check=False)
+    assert proc.returncode == 1
+    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and "seen.json: $.accuracy.fill: 'high' is not of type 'number', 'null'" in lines[0]

@@ -1,0 +1,165 @@
+"""train-rep: real training steps on a tiny learnable store, files, presets, errors, the split."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+from safetensors.numpy import load_file
+
+from tactilecli.dataset import open_dataset
+from tactilecli.errors import ConfigError, DatasetError
+from tactilecli.train import resolve_config, train_rep
+from tactilecli.train.data import build_index, collate, Normaliser, stratified_split
+from tests.train.synth import make_dataset
+
+FAST = {"epochs": 2}
+
+
+@pytest.fixture(scope="module")
+def store(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return make_dataset(tmp_path_factory.mktemp("rep") / "ds")
+
+
+def test_run_files_and_metrics(store: Path, tmp_path: Path) -> None:
+    seen: list[tuple[int, int | None, str]] = []
+    res = train_rep(store, tmp_path / "run", preset="tiny", seed=3, overrides=FAST, on_progress=lambda *a: seen.append(a))
+    run = tmp_path / "run"
+    for name in ("config.json", "model.safetensors", "anchors.safetensors", "metrics.json",
+                 "checkpoints/last.safetensors", "checkpoints/last.json"):
+        assert (run / name).is_file(), name
+    metrics = json.loads((run / "metrics.json").read_text())
+    assert metrics["kind"] == "train-rep" and [e["epoch"] for e in metrics["epochs"]] == [1, 2]
+    for e in metrics["epochs"]:
+        assert set(e) == {"epoch", "loss", "lr", "val_accuracy", "time_s"}
+        assert set(e["val_accuracy"]) == {"content", "fill", "material", "rigidity", "mean"}
+        assert np.isfinite(e["loss"])
+    assert res["epochs"] == metrics["epochs"]
+    cfg = json.loads((run / "config.json").read_text())
+    assert cfg["seed"] == 3 and cfg["preset"] == "tiny" and cfg["training"]["epochs"] == 2
+    assert len(cfg["data"]["val_trials"]) == 5 and len(cfg["data"]["train_trials"]) == 19
+    assert not set(cfg["data"]["val_trials"]) & set(cfg["data"]["train_trials"])
+    anchors = load_file(str(run / "anchors.safetensors"))
+    assert anchors["text.content"].shape == (4, 384) and anchors["text.rigidity"].shape == (2, 384)
+    assert [s[0] for s in seen] == [1, 2] and seen[0][1] == 2 and "loss" in seen[0][2]
+    # nothing pickled: every weight file is safetensors
+    assert not list(run.rglob("*.pt")) and not list(run.rglob("*.pkl"))
+
+
+@pytest.mark.slow
+def test_training_learns_the_tiny_world(store: Path, tmp_path: Path) -> None:
+    """Real optimisation: the triplet loss falls and seen accuracy beats the majority class."""
+    from tactilecli.evaluate import evaluate
+
+    res = train_rep(store, tmp_path / "run", preset="tiny", overrides={"epochs": 12, "lr": 3e-3,
+                                                                       "model.k": 6, "val_fraction": 0.0})
+    losses = [e["loss"] for e in res["epochs"]]
+    assert np.mean(losses[-3:]) < 0.7 * np.mean(losses[:2])
+    doc = evaluate(tmp_path / "run", store, split="train")
+    assert doc["accuracy"]["mean"] > doc["majority_baseline"]["mean"] + 0.15, doc["accuracy"]
+
+
+def test_same_seed_same_weights(store: Path, tmp_path: Path) -> None:
+    train_rep(store, tmp_path / "a", preset="tiny", seed=1, overrides={"epochs": 1})
+    train_rep(store, tmp_path / "b", preset="tiny", seed=1, overrides={"epochs": 1})
+    a = load_file(str(tmp_path / "a" / "model.safetensors"))
+    b = load_file(str(tmp_path / "b" / "model.safetensors"))
+    assert a.keys() == b.keys()
+    for k in a:
+        np.testing.assert_array_equal(a[k], b[k])
+
+
+def test_ce_head_and_selection_variants_train(store: Path, tmp_path: Path) -> None:
+    for i, ov in enumerate([{"model.head": "ce"},
+                            {"model.selection": "mean_per_ep", "model.nograd_unselected": False},
+                            {"model.modalities": ["vibro"]}]):
+        res = train_rep(store, tmp_path / f"r{i}", preset="tiny", overrides={"epochs": 1, **ov})
+        assert np.isfinite(res["epochs"][-1]["loss"])
+
+
+def test_refuses_to_overwrite_and_checks_resume_config(store: Path, tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    train_rep(store, run, preset="tiny", overrides={"epochs": 1})
+    with pytest.raises(ConfigError, match="already holds a run"):
+        train_rep(store, run, preset="tiny", overrides={"epochs": 1})
+    with pytest.raises(ConfigError, match="differs in training"):
+        train_rep(store, run, preset="tiny", overrides={"epochs": 3, "lr": 0.5}, resume=True)
+    junk = tmp_path / "junk"
+    junk.mkdir()
+    (junk / "notes.txt").write_text("mine")
+    with pytest.raises(ConfigError, match="not empty and holds no run"):
+        train_rep(store, junk, preset="tiny", overrides={"epochs": 1})
+
+
+def test_resume_a_finished_run_extends_it(store: Path, tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    train_rep(store, run, preset="tiny", overrides={"epochs": 1})
+    res = train_rep(store, run, preset="tiny", overrides={"epochs": 1}, resume=True)
+    assert [e["epoch"] for e in res["epochs"]] == [1]
+
+
+@pytest.mark.parametrize(
+    ("preset", "overrides", "match"),
+    [
+        ("gpu", None, "--preset 'gpu'"),
+        ("tiny", {"epochz": 3}, "unknown training field"),
+        ("tiny", {"model.depth": 3}, "unknown model field"),
+        ("tiny", {"batch_size": 1}, "batch_size 1"),
+        ("tiny", {"lr": 0}, "training.lr 0"),
+        ("tiny", {"amp": "fp8"}, "training.amp 'fp8'"),
+        ("tiny", {"val_fraction": 1.5}, "val_fraction 1.5"),
+        ("cpu", {"model.norm": "batch"}, "per-sample norm"),
+    ],
+)
+def test_config_errors(preset: str, overrides: dict | None, match: str) -> None:
+    with pytest.raises(ConfigError, match=match):
+        resolve_config(preset, overrides)
+
+
+def test_paper_preset_is_the_paper() -> None:
+    m, t = resolve_config("paper", None)
+    assert m.cnn_widths == (64, 128, 256, 512) and m.k == 18 and m.d_obj == 256
+    assert (t.epochs, t.batch_size, t.lr, t.weight_decay, t.margin, t.noise_sigma) == (200, 32, 1e-4, 0.0, 0.2, 0.02)
+
+
+def test_dataset_errors(tmp_path: Path) -> None:
+    with pytest.raises(DatasetError, match="no such dataset folder"):
+        train_rep(tmp_path / "nope", tmp_path / "run", preset="tiny")
+    only_seen = make_dataset(tmp_path / "seen", per_config={"seen": 1})
+    with pytest.raises(DatasetError, match="no 'train' split"):
+        train_rep(only_seen, tmp_path / "run", preset="tiny")
+
+
+def test_collate_normalises_and_augments(store: Path) -> None:
+    ds = open_dataset(store)
+    idx = build_index(ds, ds.split("train"))
+    assert all((e >= 0).all() for e in idx.ep)  # transit windows dropped by default
+    norm = Normaliser.from_stats(ds.stats)
+    import torch
+
+    plain = collate(idx, [0, 1], norm)
+    assert plain["mel"].shape[1:] == (2, 64, 69) and plain["window_valid"].sum() == plain["mel"].shape[0]
+    assert abs(float(plain["mel"].mean())) < 1.0
+    aug = collate(idx, [0, 1], norm, augment=True, generator=torch.Generator().manual_seed(0))
+    dropped = (aug["mel"] == 0) & (plain["mel"] != 0)
+    assert dropped.any()  # time segments / mel stripes set to the (normalised) mean
+    noise = (aug["wrench"] - plain["wrench"]).std()
+    assert 0.015 < float(noise) < 0.025  # sigma 0.02 on normalised force
+
+
+@given(st.lists(st.integers(0, 5), min_size=2, max_size=80), st.integers(0, 2**16))
+def test_stratified_split_properties(keys: list[int], seed: int) -> None:
+    tuples = [(k,) for k in keys]
+    train, val = stratified_split(tuples, 0.2, seed)
+    assert sorted(train + val) == list(range(len(keys)))
+    groups = {k: [i for i, kk in enumerate(keys) if kk == k] for k in set(keys)}
+    for k, members in groups.items():
+        assert any(i in train for i in members)  # a configuration always keeps a training trial
+    want = round(0.2 * len(keys))
+    assert len(val) <= want
+    assert len(val) == min(want, sum(len(m) - 1 for m in groups.values()))
+    assert stratified_split(tuples, 0.2, seed) == (train, val)
