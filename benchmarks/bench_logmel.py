@@ -6,7 +6,8 @@ Both compute 64-band log-mel (n_fft 1024, hop 320, Hann, Slaney, 50-14000 Hz, po
 amin 1e-10, no top_db) of 0.5 s windows (22 050 samples at 44.1 kHz) cut from one stream with
 0.25 s hop, as ingest does. The alternative is the loop a user would write:
 ``librosa.power_to_db(librosa.feature.melspectrogram(y=window, ...))`` per window, with the
-window's mics as one (n_mics, 22050) array. Both are warmed up first; best of ``repeats``.
+window's mics as one (n_mics, 22050) array, with numpy's default BLAS threads and (when
+threadpoolctl is present) with one BLAS thread. Both are warmed up first; best of ``repeats``.
 Prints one JSON document: times, windows per second, the ratio, thread counts and the largest
 difference between the two results in dB.
 """
@@ -65,27 +66,36 @@ def main() -> None:
         return np.stack([librosa.power_to_db(librosa.feature.melspectrogram(y=w, **kw), ref=1.0, amin=1e-10,
                                              top_db=None) for w in x])
 
-    lm = LogMel(cfg)
+    lm = LogMel(cfg)  # the toolkit's default: one intra-op thread per call (ingest parallelises files)
     out = np.empty((args.windows, args.mics, 64, 69), np.float32)
+    t_ours, _ = best(lambda: lm.into(q, out), args.repeats)
+    ours = out.copy()
     threads_all = torch.get_num_threads()
-    t_ours_all, _ = best(lambda: lm.into(q, out), args.repeats)
-    ours_all = out.copy()
-    torch.set_num_threads(1)
-    t_ours_1, _ = best(lambda: lm.into(q, out), args.repeats)
-    torch.set_num_threads(threads_all)
+    lm_all = LogMel(cfg, threads=None)
+    t_ours_all, _ = best(lambda: lm_all.into(q, out), args.repeats)
     t_lib, ref = best(librosa_loop, max(1, args.repeats - 1))
-    diff = float(np.abs(ours_all - ref).max())
+    t_lib_1 = None
+    try:  # numpy's BLAS (librosa's mel product) limited to one thread too: the single-core comparison
+        from threadpoolctl import threadpool_limits
+
+        with threadpool_limits(1):
+            t_lib_1, _ = best(librosa_loop, max(1, args.repeats - 1))
+    except ImportError:
+        pass
+    diff = float(np.abs(ours - ref).max())
     n = args.windows
     print(json.dumps({
         "benchmark": "logmel",
         "windows": n, "mics": args.mics, "samples_per_window": 22050, "frames": 69, "mel_bands": 64,
-        "ours_s": round(t_ours_all, 4), "ours_threads": threads_all,
-        "ours_1thread_s": round(t_ours_1, 4),
+        "ours_s": round(t_ours, 4), "ours_threads": 1,
+        "ours_all_threads_s": round(t_ours_all, 4), "all_threads": threads_all,
         "librosa_per_window_s": round(t_lib, 4),
-        "ours_windows_per_s": round(n / t_ours_all, 1),
+        "librosa_per_window_1thread_s": None if t_lib_1 is None else round(t_lib_1, 4),
+        "speedup_1thread_both": None if t_lib_1 is None else round(t_lib_1 / t_ours, 2),
+        "ours_windows_per_s": round(n / t_ours, 1),
         "librosa_windows_per_s": round(n / t_lib, 1),
-        "speedup": round(t_lib / t_ours_all, 2),
-        "speedup_1thread": round(t_lib / t_ours_1, 2),
+        "speedup": round(t_lib / t_ours, 2),
+        "speedup_all_threads": round(t_lib / t_ours_all, 2),
         "max_abs_diff_db": diff,
         "machine": {"cpus": os.cpu_count(), "processor": platform.processor() or platform.machine(),
                     "torch": torch.__version__, "librosa": librosa.__version__,

@@ -8,6 +8,7 @@ on the same file:
 * ``anyreader``: rosbags ``AnyReader`` iterating every message + ``deserialize`` (CDR),
 * ``mcap_ros2``: ``mcap-ros2-support`` ``iter_decoded_messages`` over every message,
 * ``tactilecli``: ``read_recording`` (every stream decoded into arrays),
+* ``tactilecli_scan_only``: its first stage alone (read, decompress, CRC-check, locate messages),
 
 for each chunk compression (zstd, the writer's default; lz4; none). Each figure is the best of
 ``--repeat`` runs. Prints one JSON document. Usage::
@@ -19,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import sys
 import tempfile
@@ -95,6 +97,12 @@ def t_mcap_ros2(path: Path) -> None:
             pass
 
 
+def t_scan(path: Path) -> None:
+    from tactilecli.recording._scan import scan_mcap
+
+    scan_mcap(path)  # read + decompress + CRC + locate messages, no decoding
+
+
 def t_ours(path: Path) -> None:
     rec = read_recording(path)
     assert rec.audio is not None and rec.wrench is not None and rec.velocity is not None
@@ -121,6 +129,8 @@ def main() -> None:
         "repeat": args.repeat,
         "python": platform.python_version(),
         "machine": platform.machine(),
+        "cpus": os.cpu_count(),
+        "load_average_before": [round(x, 2) for x in os.getloadavg()],
         "results": {},
     }
     with tempfile.TemporaryDirectory() as d:
@@ -134,15 +144,17 @@ def main() -> None:
                 "write_s": round(info["write_s"], 4),
                 "read_bytes_s": best(t_read_bytes, path, args.repeat),
                 "tactilecli_s": best(t_ours, path, args.repeat),
+                "tactilecli_scan_only_s": best(t_scan, path, args.repeat),
                 "anyreader_s": best(t_anyreader, path, max(1, args.repeat - 1)),
                 "mcap_ros2_s": best(t_mcap_ros2, path, max(1, args.repeat - 1)),
             }
             res["tactilecli_s"] = min(res["tactilecli_s"], best(t_ours, path, args.repeat))
             res["speedup_vs_anyreader"] = round(res["anyreader_s"] / res["tactilecli_s"], 1)
             res["speedup_vs_mcap_ros2"] = round(res["mcap_ros2_s"] / res["tactilecli_s"], 1)
-            for k in ("read_bytes_s", "tactilecli_s", "anyreader_s", "mcap_ros2_s"):
+            for k in ("read_bytes_s", "tactilecli_s", "tactilecli_scan_only_s", "anyreader_s", "mcap_ros2_s"):
                 res[k] = round(res[k], 4)
             out["results"][comp] = res  # type: ignore[index]
+    out["load_average_after"] = [round(x, 2) for x in os.getloadavg()]
     print(json.dumps(out, indent=2))
 
 

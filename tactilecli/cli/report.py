@@ -30,9 +30,8 @@ def report(
     """Tables and figures (the paper's layouts) from the JSON that runs and experiments wrote."""
     from tactilecli.report.builder import build_report_detailed
 
-    with progress_bar("report", 1, disable=json_out) as advance:
-        result = build_report_detailed(inputs, out, fmt=fmt.value)
-        advance(1, status=f"{len(result.figures)} figures")
+    with _stage_bar("report", json_out) as cb:  # opens once the inputs are read: a bad input is one line
+        result = build_report_detailed(inputs, out, fmt=fmt.value, on_progress=cb)
     if json_out:
         emit_json({
             "index": result.index, "format": result.format, "sections": result.sections, "omitted": result.omitted,

@@ -139,6 +139,7 @@ def ingest(
             return _summary(out, manifest, up_to_date=True, time_s=time.perf_counter() - t0)
 
     out.parent.mkdir(parents=True, exist_ok=True)
+    _remove_stale(out)
     staging = out.with_name(f".{out.name}.staging-{os.getpid()}")
     if staging.exists():
         shutil.rmtree(staging)
@@ -148,6 +149,25 @@ def ingest(
     finally:
         shutil.rmtree(staging, ignore_errors=True)
     return _summary(out, manifest, up_to_date=False, time_s=time.perf_counter() - t0)
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _remove_stale(out: Path) -> None:
+    """Remove what a killed ingest of ``out`` left behind (staging/partial folders of dead pids)."""
+    for pattern in (f".{out.name}.staging-*", f"{out.name}.partial-*", f"{out.name}.old-*"):
+        for p in out.parent.glob(pattern):
+            suffix = p.name.rsplit("-", 1)[-1]
+            if suffix.isdigit() and int(suffix) != os.getpid() and not _pid_alive(int(suffix)) and p.is_dir():
+                shutil.rmtree(p, ignore_errors=True)
 
 
 def _summary(out: Path, manifest: dict[str, Any], *, up_to_date: bool, time_s: float) -> dict[str, Any]:

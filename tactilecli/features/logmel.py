@@ -112,11 +112,13 @@ class LogMel:
 
     ``lm(windows)`` with windows float [shape=(..., n_samples)] in [-1, 1] (or int16, scaled by
     1/32768) returns float32 dB [shape=(..., n_mels, n_frames)]. ``lm.into(windows, out)`` writes
-    into a preallocated array (a memmap slice, say) instead.
+    into a preallocated array (a memmap slice, say) instead. During a call torch runs with
+    ``threads`` intra-op threads (default 1; None leaves torch's setting alone).
     """
 
     def __init__(
-        self, config: LogMelConfig | None = None, *, block_bytes: int = 1 << 21, n_groups: int = 4
+        self, config: LogMelConfig | None = None, *, block_bytes: int = 1 << 21, n_groups: int = 4,
+        threads: int | None = 1,
     ) -> None:
         import librosa
 
@@ -150,6 +152,10 @@ class LogMel:
             self._groups.append((m0, m1, b0, b1, self._fb[b0:b1, m0:m1].contiguous()))
         self._win = torch.from_numpy(np.asarray(win)).to(self.dtype)
         self._block_bytes = block_bytes
+        # Blocks are small (L2-sized), so intra-op threads buy little and cost a lot on a busy
+        # machine; torch runs with ``threads`` threads during a call (None: leave torch's setting).
+        # Parallelism comes from processing files in several processes (ingest --jobs).
+        self._threads = threads
         self._buffers: dict[tuple[int, int], dict[str, torch.Tensor]] = {}
 
     @property
@@ -243,7 +249,17 @@ class LogMel:
             raise ConfigError(f"log-mel output shape {tuple(out.shape)} (expected {expected})")
         if out.dtype != np.float32 or not out.flags.c_contiguous or not out.flags.writeable:
             raise ConfigError("log-mel output must be a writeable C-contiguous float32 array")
-        flat_in = x.reshape(-1, n)
+        prev_threads = torch.get_num_threads()
+        if self._threads is not None and self._threads != prev_threads:
+            torch.set_num_threads(self._threads)
+        try:
+            self._into(x.reshape(-1, n), out, n, nf, scale)
+        finally:
+            if torch.get_num_threads() != prev_threads:
+                torch.set_num_threads(prev_threads)
+        return out
+
+    def _into(self, flat_in: torch.Tensor, out: np.ndarray, n: int, nf: int, scale: float) -> None:
         flat_out = torch.from_numpy(out.reshape(-1, self.config.n_mels, nf)) if out.size else None
         rows_total = flat_in.shape[0]
         step = self.block_rows(n)
@@ -252,7 +268,6 @@ class LogMel:
             mel = self._block(flat_in[r0:r1], scale)
             assert flat_out is not None
             flat_out[r0:r1].copy_(mel.transpose(-1, -2))
-        return out
 
     def __call__(self, windows: np.ndarray | torch.Tensor) -> np.ndarray:
         shape = tuple(windows.shape)

@@ -144,67 +144,69 @@ def _header_stamp(msg: Any, fallback: int) -> int:
     return int(h.stamp.sec) * _NS + int(h.stamp.nanosec)
 
 
-def decode_audio(cid: int, generic: GenericDecoder) -> tuple[np.ndarray, list[Any]]:
-    """AudioDataStamped -> (stamps int64 [n], data pieces).
+def decode_audio(
+    cid: int, generic: GenericDecoder, *, in_place: bool = False
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """AudioDataStamped -> (stamps int64 [n], byte counts int64 [n], all data bytes uint8 [sum]).
 
-    Each piece is either one message's bytes or a uint8 [shape=(k, L)] block of k consecutive
-    messages of L bytes each; :func:`piece_lengths` gives per-message byte counts.
+    ``in_place=True`` lets the decoder compact the audio bytes inside a writable decompression
+    buffer and return a view of it, instead of allocating a copy: it overwrites the other
+    records there, so it must be the last decode of the scan.
     """
     msgs = generic.by_channel[cid]
     if not msgs.parts:
-        return np.zeros(0, dtype=np.int64), []
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.uint8)
     first_buf, first_offs = msgs.parts[0]
     head = _rows(first_buf, first_offs[:1], 0, _P + 16)[0] if first_offs.shape[0] else np.zeros(0, np.uint8)
     if head.shape[0] == _P + 16 and head[_P] == 0 and head[_P + 1] == 1:
         strlen = int(head[_P + 12 : _P + 16].view("<u4")[0])
         len_at = _P + 4 + _align(12 + strlen, 4)  # data length field, from the record start
-        stamps_l: list[np.ndarray] = []
-        datas: list[Any] = []
-        ok = True
+        found = []
         for buf, offs in msgs.parts:
             heads = _rows(buf, offs, 0, len_at + 4)
             if (_u32(heads, _P + 12) != strlen).any() or (heads[:, _P + 1] != 1).any():
-                ok = False
                 break
             rec_len = np.ascontiguousarray(heads[:, 1:9]).view("<u8").reshape(-1).astype(np.int64)
             dlen = _u32(heads, len_at).astype(np.int64)
             if ((len_at + 4 + dlen) > rec_len + 9).any():
                 raise CorruptRecordingError("audio message: data length runs past its record")
-            stamps_l.append(_head_stamps(heads[:, _P : _P + 16]))
-            if dlen.shape[0] and (dlen == dlen[0]).all():
-                datas.append(_rows(buf, offs, len_at + 4, int(dlen[0])))  # (n, L) in one gather
-            else:
-                mv = memoryview(buf)
-                for s, n in zip((offs + len_at + 4).tolist(), dlen.tolist(), strict=True):
-                    datas.append(mv[s : s + n])
-        if ok:
-            return np.concatenate(stamps_l), datas
-    stamps, out = [], []
-    for t, msg in generic.messages(cid):
-        stamps.append(_header_stamp(msg, t))
-        out.append(bytes(np.asarray(msg.audio.data, dtype=np.uint8)))
-    return np.asarray(stamps, dtype=np.int64), out
-
-
-def piece_lengths(pieces: list[Any]) -> np.ndarray:
-    """Per-message byte counts of :func:`decode_audio` pieces, int64 [n]."""
-    out = []
-    for p in pieces:
-        if isinstance(p, np.ndarray) and p.ndim == 2:
-            out.append(np.full(p.shape[0], p.shape[1], dtype=np.int64))
+            found.append((buf, offs + len_at + 4, dlen, _head_stamps(heads[:, _P : _P + 16])))
         else:
-            out.append(np.array([len(p)], dtype=np.int64))
-    return np.concatenate(out) if out else np.zeros(0, dtype=np.int64)
+            stamps = np.concatenate([f[3] for f in found])
+            lengths = np.concatenate([f[2] for f in found])
+            if in_place and len(found) == 1 and found[0][0].flags.writeable:
+                return stamps, lengths, _compact(found[0][0], found[0][1], found[0][2])
+            pieces = []
+            for buf, starts, dlen, _st in found:
+                if dlen.shape[0] and (dlen == dlen[0]).all():
+                    pieces.append(_rows(buf, starts - 0, 0, int(dlen[0])).reshape(-1))
+                else:
+                    pieces.extend(buf[s : s + n] for s, n in zip(starts.tolist(), dlen.tolist(), strict=True))
+            data = np.concatenate(pieces) if len(pieces) != 1 else pieces[0]
+            return stamps, lengths, data
+    stamps_g, out = [], []
+    for t, msg in generic.messages(cid):
+        stamps_g.append(_header_stamp(msg, t))
+        out.append(np.asarray(msg.audio.data, dtype=np.uint8).reshape(-1))
+    lengths = np.array([o.shape[0] for o in out], dtype=np.int64)
+    data = np.concatenate(out) if out else np.zeros(0, dtype=np.uint8)
+    return np.asarray(stamps_g, dtype=np.int64), lengths, data
 
 
-def join_pieces(pieces: list[Any]) -> np.ndarray:
-    """All audio bytes, concatenated, as uint8 [n_bytes]."""
-    if not pieces:
-        return np.zeros(0, dtype=np.uint8)
-    if len(pieces) == 1 and isinstance(pieces[0], np.ndarray):
-        return pieces[0].reshape(-1)
-    flat = [p.reshape(-1) if isinstance(p, np.ndarray) else np.frombuffer(p, dtype=np.uint8) for p in pieces]
-    return np.concatenate(flat)
+def _compact(buf: np.ndarray, starts: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+    """Move the byte runs ``buf[s:s+n]`` (increasing s, non-overlapping, each preceded by at
+    least 8 bytes of its record) to be contiguous; return the view. Each write lands at or
+    before its source, so nothing is overwritten before it is moved."""
+    mv = memoryview(buf)
+    if not starts.shape[0]:
+        return buf[:0]
+    # Start 8-byte aligned (the bytes just before the first run are its record's header).
+    w = first = int(starts[0]) & ~7
+    for s, n in zip(starts.tolist(), lengths.tolist(), strict=True):
+        if s != w:
+            mv[w : w + n] = mv[s : s + n]
+        w += n
+    return buf[first:w]
 
 
 def _cdr_string(row: np.ndarray, pos: int) -> tuple[str, int]:
@@ -289,6 +291,85 @@ def _joint_fast(
     if body0 + pos != rec_len:
         raise _Layout
     return _head_stamps(head), tuple(names), arrays[0], arrays[1], arrays[2]
+
+
+class _CdrReader:
+    """Sequential CDR_LE reads of one payload (alignment relative to the body after 4 bytes)."""
+
+    def __init__(self, payload: memoryview) -> None:
+        if len(payload) < 4 or payload[0] != 0 or payload[1] != 1:
+            raise _Layout
+        self.p = payload
+        self.pos = 4
+
+    def _align(self, n: int) -> None:
+        self.pos += (-(self.pos - 4)) % n
+
+    def u8(self) -> int:
+        v = self.p[self.pos]
+        self.pos += 1
+        return int(v)
+
+    def u32(self) -> int:
+        self._align(4)
+        v = struct.unpack_from("<I", self.p, self.pos)[0]
+        self.pos += 4
+        return int(v)
+
+    def i32(self) -> int:
+        self._align(4)
+        v = struct.unpack_from("<i", self.p, self.pos)[0]
+        self.pos += 4
+        return int(v)
+
+    def string(self) -> str:
+        n = self.u32()
+        if n == 0 or self.pos + n > len(self.p):
+            raise _Layout
+        raw = bytes(self.p[self.pos : self.pos + n - 1])
+        self.pos += n
+        return raw.decode("utf-8")
+
+    def stamp(self) -> int:
+        sec = self.i32()
+        return sec * _NS + self.u32()
+
+
+def _small_fast(cid: int, generic: GenericDecoder, parse: Any) -> list[Any] | None:
+    """Parse each message of a small channel by hand; None if any message does not fit."""
+    out = []
+    try:
+        for t, payload in iter_payloads(generic.by_channel[cid]):
+            r = _CdrReader(payload)
+            out.append(parse(t, r))
+            if r.pos > len(payload):
+                return None
+    except (_Layout, struct.error, IndexError, UnicodeDecodeError):
+        return None
+    return out
+
+
+def _ep_event(t: int, r: _CdrReader) -> tuple[int, str, str, int, str]:
+    stamp = r.stamp() or t  # an unset header stamp falls back to the log time
+    r.string()  # frame_id
+    return stamp, r.string(), r.string(), r.u32(), r.string()
+
+
+def _audio_info(_t: int, r: _CdrReader) -> tuple[int, int, str]:
+    channels = r.u8()
+    rate = r.u32()
+    return rate, channels, r.string()
+
+
+def decode_ep_events(cid: int, generic: GenericDecoder) -> list[tuple[int, str, str, int, str]] | None:
+    """tactilecli_msgs/EpEvent -> (stamp ns, ep, kind, index, params_json) per message, or None."""
+    return _small_fast(cid, generic, _ep_event)
+
+
+def decode_audio_info(cid: int, generic: GenericDecoder) -> tuple[int, int, str] | None:
+    """First audio_common_msgs/AudioInfo -> (sample_rate, channels, sample_format), or None."""
+    got = _small_fast(cid, generic, _audio_info)
+    return got[0] if got else None
 
 
 class GenericDecoder:

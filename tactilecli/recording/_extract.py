@@ -16,7 +16,7 @@ from tactilecli.errors import RecordingError, TopicMapError
 from tactilecli.recording.topicmap import StreamSource
 from tactilecli.recording.types import EpEvent
 
-__all__ = ["audio_info", "audio", "ep_events", "joints", "vector"]
+__all__ = ["audio", "audio_info", "ep_event_values", "ep_events", "joints", "vector"]
 
 _NS = 1_000_000_000
 
@@ -145,19 +145,27 @@ def audio_info(messages: Iterable[tuple[int, Any]], src: StreamSource) -> tuple[
     return None
 
 
-def ep_events(messages: Iterable[tuple[int, Any]], src: StreamSource) -> list[EpEvent]:
-    """tactilecli_msgs/EpEvent -> EpEvent values (params parsed from JSON)."""
+def ep_event_values(topic: str, raw: Iterable[tuple[int, str, str, int, str]]) -> list[EpEvent]:
+    """(stamp, ep, kind, index, params_json) tuples -> EpEvent values (params parsed from JSON)."""
     out: list[EpEvent] = []
+    for t_ns, ep, kind, index, params_json in raw:
+        try:
+            params = json.loads(params_json) if params_json else {}
+        except json.JSONDecodeError as exc:
+            raise RecordingError(f"topic {topic} at {t_ns} ns: EP event params are not a JSON object ({exc})") from exc
+        if not isinstance(params, dict):
+            raise RecordingError(f"topic {topic} at {t_ns} ns: EP event params are not a JSON object")
+        out.append(EpEvent(t_ns=t_ns, ep=ep, kind=kind, index=index, params=params))
+    return out
+
+
+def ep_events(messages: Iterable[tuple[int, Any]], src: StreamSource) -> list[EpEvent]:
+    """tactilecli_msgs/EpEvent messages -> EpEvent values (params parsed from JSON)."""
+    raw = []
     for t, msg in messages:
         obj = _get(msg, src.field, src.topic)
         try:
-            params = json.loads(obj.params_json) if obj.params_json else {}
-            t_ns, ep, kind, index = _stamp(obj, fallback=t), str(obj.ep), str(obj.kind), int(obj.index)
+            raw.append((_stamp(obj, fallback=t), str(obj.ep), str(obj.kind), int(obj.index), str(obj.params_json)))
         except AttributeError as exc:
             raise TopicMapError(f"topic {src.topic}: expected tactilecli_msgs/EpEvent ({exc})") from exc
-        except json.JSONDecodeError as exc:
-            raise RecordingError(f"topic {src.topic} at {t} ns: EP event params are not a JSON object ({exc})") from exc
-        if not isinstance(params, dict):
-            raise RecordingError(f"topic {src.topic} at {t} ns: EP event params are not a JSON object")
-        out.append(EpEvent(t_ns=t_ns, ep=ep, kind=kind, index=index, params=params))
-    return out
+    return ep_event_values(src.topic, raw)

@@ -440,7 +440,11 @@ def scan_mcap(path: Path) -> Scan:
         if data[: len(MAGIC)] == MAGIC[: len(data[: len(MAGIC)])]:
             raise RecordingError(f"{name}: file cut at byte {len(data)} inside the MCAP magic; no messages")
         head = data[:12]
-        hint = " (a ROS 1 bag: name it .bag)" if head.startswith(b"#ROSBAG") else ""
+        hint = ""
+        if head.startswith(b"#ROSBAG"):
+            hint = " (a ROS 1 bag: name it .bag)"
+        elif data[:16].startswith(b"SQLite format"):
+            hint = " (a rosbag2 sqlite3 file: pass the bag's folder, the one with metadata.yaml)"
         raise RecordingError(f"{name}: not an MCAP file (starts with {head!r}, expected {MAGIC!r}){hint}")
     complete = len(data) >= 2 * len(MAGIC) + 9 and data[-len(MAGIC) :] == MAGIC
     w = _Walker(path, data)

@@ -33,6 +33,8 @@ _FAST_TYPES = {
     "geometry_msgs/msg/TwistStamped": "twist",
     "sensor_msgs/msg/JointState": "joints",
     "audio_common_msgs/msg/AudioDataStamped": "audio",
+    "audio_common_msgs/msg/AudioInfo": "audio_info",
+    "tactilecli_msgs/msg/EpEvent": "ep_event",
 }
 
 
@@ -91,7 +93,11 @@ class _McapSource:
             return _decode.decode_vector6(ch.id, self.generic, fields)
         if role == "joints":
             return _decode.decode_joint_state(ch.id, self.generic)
-        return _decode.decode_audio(ch.id, self.generic)
+        if role == "audio_info":
+            return _decode.decode_audio_info(ch.id, self.generic)
+        if role == "ep_event":
+            return _decode.decode_ep_events(ch.id, self.generic)
+        return _decode.decode_audio(ch.id, self.generic, in_place=True)
 
 
 class _Empty:
@@ -163,7 +169,9 @@ def _audio(source: Any, tm: TopicMap, topics: dict[str, tuple[str, int]], warnin
     assert tm.audio is not None
     rate, channels = tm.sample_rate, tm.channels
     if tm.audio_info is not None and tm.audio_info.topic in topics and (rate is None or channels is None):
-        info = _extract.audio_info(source.messages(tm.audio_info.topic), tm.audio_info)
+        info = source.fast(tm.audio_info.topic, tm.audio_info, "audio_info")
+        if info is None or info == "empty":
+            info = _extract.audio_info(source.messages(tm.audio_info.topic), tm.audio_info)
         if info is not None:
             r, c, fmt = info
             if fmt.upper() not in ("S16LE", ""):
@@ -181,19 +189,20 @@ def _audio(source: Any, tm: TopicMap, topics: dict[str, tuple[str, int]], warnin
     fast = source.fast(tm.audio.topic, tm.audio, "audio")
     if fast is None:
         stamps, datas = _extract.audio(source.messages(tm.audio.topic), tm.audio)
+        lengths = np.array([len(d) for d in datas], dtype=np.int64)
+        data = np.frombuffer(b"".join(datas), dtype=np.uint8)
     elif fast == "empty":
-        stamps, datas = np.zeros(0, dtype=np.int64), []
+        stamps, lengths, data = np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros(0, np.uint8)
     else:
-        stamps, datas = fast
+        stamps, lengths, data = fast
     frame = 2 * channels
-    lengths = _decode.piece_lengths(datas)
     bad = np.nonzero(lengths % frame)[0]
     if bad.shape[0]:
         raise CorruptRecordingError(
             f"{source.name}: audio message {int(bad[0])} on {tm.audio.topic} has {int(lengths[bad[0]])} bytes, "
             f"not a whole number of {channels}-channel S16LE frames"
         )
-    samples = _decode.join_pieces(datas).view("<i2").reshape(-1, channels).astype(np.int16, copy=False)
+    samples = data.view("<i2").reshape(-1, channels)
     offsets = np.zeros(lengths.shape[0] + 1, dtype=np.int64)
     np.cumsum(lengths // frame, out=offsets[1:])
     return AudioChunks(
@@ -238,7 +247,9 @@ def _assemble(
 ) -> Recording:
     topics = source.topics()
     name = source.name
-    audio = _audio(source, tm, topics, warnings)
+    # Audio is decoded last: its fast path compacts the audio bytes inside the decompression
+    # buffer (no 40 MB copy), which overwrites the other records there.
+    _require(tm.audio, "audio", topics, name, tm)
     wrench = velocity = None
     joints = None
     if _require(tm.wrench, "wrench", topics, name, tm):
@@ -270,7 +281,13 @@ def _assemble(
     events: tuple[EpEvent, ...] = ()
     if _require(tm.ep_event, "ep_event", topics, name, tm):
         assert tm.ep_event is not None
-        events = tuple(_extract.ep_events(source.messages(tm.ep_event.topic), tm.ep_event))
+        fast = source.fast(tm.ep_event.topic, tm.ep_event, "ep_event")
+        if fast is None:
+            events = tuple(_extract.ep_events(source.messages(tm.ep_event.topic), tm.ep_event))
+        elif fast == "empty":
+            events = ()
+        else:
+            events = tuple(_extract.ep_event_values(tm.ep_event.topic, fast))
     image_map: dict[str, tuple[np.ndarray, list[bytes]]] = {}
     if images:
         for topic, (typ, _n) in topics.items():
@@ -280,6 +297,7 @@ def _assemble(
                     st.append(_extract._stamp(msg, fallback=t))
                     frames.append(np.asarray(msg.data, dtype=np.uint8).tobytes())
                 image_map[topic] = (np.asarray(st, dtype=np.int64), frames)
+    audio = _audio(source, tm, topics, warnings)
     spans = [s.stamps_ns for s in (wrench, velocity) if s is not None and s.stamps_ns.shape[0]]
     if audio is not None and audio.n_chunks:
         last = audio.stamps_ns[-1] + (audio.offsets[-1] - audio.offsets[-2]) * _NS // audio.sample_rate

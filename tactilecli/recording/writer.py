@@ -455,7 +455,9 @@ class RecordingWriter:
         v = velocity.tolist() if isinstance(velocity, np.ndarray) else list(velocity)
         e = effort.tolist() if isinstance(effort, np.ndarray) else list(effort)
         if (len(p) != n and p) or (len(v) != n and v) or (len(e) != n and e):
-            label, bad = next((lb, x) for lb, x in (("position", p), ("velocity", v), ("effort", e)) if x and len(x) != n)
+            label, bad = next(
+                (lb, x) for lb, x in (("position", p), ("velocity", v), ("effort", e)) if x and len(x) != n
+            )
             raise RecordingError(
                 f"{TOPICS['joints'][0]} at t={t} ns: {label} has {len(bad)} values, expected {n} (one per name) or none"
             )

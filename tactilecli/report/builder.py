@@ -15,6 +15,7 @@ import datetime as _dt
 import html
 import json
 import os
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -125,8 +126,18 @@ def _render_md(sections: list[Section], result: ReportResult, inputs: list[str])
     return "\n".join(out)
 
 
-def build_report_detailed(inputs: list[Path] | list[str], out: Path | str, *, fmt: str = "html") -> ReportResult:
-    """Build the report; return what was written (see :class:`ReportResult`)."""
+def build_report_detailed(
+    inputs: list[Path] | list[str],
+    out: Path | str,
+    *,
+    fmt: str = "html",
+    on_progress: Callable[[int, int | None, str], None] | None = None,
+) -> ReportResult:
+    """Build the report; return what was written (see :class:`ReportResult`).
+
+    ``on_progress(done, total, section)`` is called once the inputs are read and checked, and
+    after every section.
+    """
     if fmt not in FORMATS:
         raise ConfigError(f"--format {fmt!r}: unknown report format (expected one of {', '.join(FORMATS)})")
     out = Path(out)
@@ -141,7 +152,9 @@ def build_report_detailed(inputs: list[Path] | list[str], out: Path | str, *, fm
     index = out / ("index.html" if fmt == "html" else "index.md")
     result = ReportResult(index=index, format=fmt, inputs=[str(p) for p in inputs])
     sections: list[Section] = []
-    for slug, title, builder in SECTIONS:
+    for i, (slug, title, builder) in enumerate(SECTIONS):
+        if on_progress is not None:
+            on_progress(i, len(SECTIONS), slug)
         try:
             sec = builder(loaded, out)
         except Omitted as why:
@@ -161,6 +174,8 @@ def build_report_detailed(inputs: list[Path] | list[str], out: Path | str, *, fm
         "tables": [str(p.relative_to(out)) for p in result.tables], "inputs": result.inputs,
     }
     _atomic_write(out / "report.json", json.dumps(summary, indent=2) + "\n")
+    if on_progress is not None:
+        on_progress(len(SECTIONS), len(SECTIONS), "done")
     return result
 
 

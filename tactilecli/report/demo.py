@@ -159,11 +159,9 @@ def run_demo(
                 lambda s: _call("tactilecli.evaluate", "embed")(run, data, split=s, out=run / "embed" / f"{s}.parquet"))
 
     def report(cb: ProgressFn) -> None:
-        from tactilecli.report.builder import build_report
+        from tactilecli.report import builder
 
-        cb(0, 1, "figures")
-        result.report = build_report([run], report_dir)
-        cb(1, 1, "done")
+        result.report = builder.build_report_detailed([run], report_dir, on_progress=cb).index
 
     stage("report", False, report)
     for split in SPLITS:

@@ -36,9 +36,13 @@ SAMPLE_RATE = 44100
 VELOCITY_SCALE = 0.6
 FORCE_SCALE = 0.0015
 ROOM_LEVEL = 0.0025
-MOTOR_LEVEL = 0.012
+MOTOR_LEVEL = 0.006
 NOISE_TABLE = 1 << 17
-_BLOCK = 2048
+_BLOCK = 4096
+_FADE = 128
+_FADE_IN = (0.5 - 0.5 * np.cos(np.pi * (np.arange(_FADE) + 0.5) / _FADE)).astype(np.float32)
+_FADE_OUT = np.sqrt(1.0 - _FADE_IN).astype(np.float32)
+_FADE_IN = np.sqrt(_FADE_IN).astype(np.float32)
 MAX_TAIL_S = 2.5
 
 
@@ -132,7 +136,7 @@ class AudioEngine:
         self.tail_left = 0  # samples of ringing still due at the start of the next chunk
         self.max_tail = int(min(4.0 * float(np.max(self.decay[: m_c + m_t + m_k + 1])), MAX_TAIL_S) * self.fs)
         # noise tables: room/electronic (per channel), motor, and a friction noise coloured by the wall
-        tables = self.rng.standard_normal((self.n_mics + 3, NOISE_TABLE + _BLOCK)).astype(np.float32)
+        tables = self.rng.standard_normal((self.n_mics + 3, NOISE_TABLE + _BLOCK + _FADE)).astype(np.float32)
         room = lfilter([1.0, 0.0], [1.0, -0.85], tables[: self.n_mics], axis=1) * 0.5
         self.room = room.astype(np.float32)
         self.motor = lfilter([1.0, -0.6], [1.0, -0.3], tables[self.n_mics]).astype(np.float32)
@@ -146,13 +150,18 @@ class AudioEngine:
 
     # ------------------------------------------------------------------------------------------
     def _gather(self, table: np.ndarray, n: int) -> np.ndarray:
-        """n samples of a noise table, read in blocks from random offsets."""
-        out = np.empty(n, np.float32)
-        offs = self.rng.integers(0, NOISE_TABLE, size=(n + _BLOCK - 1) // _BLOCK)
+        """n samples of a noise table, read in blocks from random offsets, cross-faded over
+        ``_FADE`` samples so the joins do not click."""
+        out = np.empty(n + _FADE, np.float32)
+        offs = self.rng.integers(0, NOISE_TABLE - _FADE, size=(n + _BLOCK - 1) // _BLOCK)
+        out[:_FADE] = 0.0
         for i, o in enumerate(offs):
-            seg = out[i * _BLOCK:(i + 1) * _BLOCK]
-            seg[:] = table[o:o + seg.size]
-        return out
+            a = i * _BLOCK
+            seg = out[a:a + _BLOCK + _FADE]
+            src = table[o:o + seg.size]
+            seg[:_FADE] = seg[:_FADE] * _FADE_OUT + src[:_FADE] * _FADE_IN
+            seg[_FADE:] = src[_FADE:]
+        return out[:n]
 
     def render(self, n: int, exc: Excitation, *, motor_env: np.ndarray | None = None,
                noise_env: dict[str, np.ndarray] | None = None) -> np.ndarray:

@@ -184,7 +184,7 @@ class SensorModel:
             force_c[:, 2] += m1 * load_c[:, 2]
             m_rigid -= m1
             # slosh noise: the free surface breaks up above ~2 cm/s of wave velocity
-            band_env += 2.0 * math.sqrt(m1) * np.maximum(np.hypot(xd[:, 0], xd[:, 1]) - 0.02, 0.0)
+            band_env += 0.4 * math.sqrt(m1) * np.maximum(np.hypot(xd[:, 0], xd[:, 1]) - 0.02, 0.0)
         elif self.grain is not None:
             mob, f, z, b, a = self.grain
             w = 2 * math.pi * f
@@ -198,7 +198,7 @@ class SensorModel:
             force_c[:, 2] += mob * load_c[:, 2]
             m_rigid -= mob
             speed = np.hypot(xd[:, 0], xd[:, 1])
-            band_env += 2.0 * math.sqrt(mob) * speed
+            band_env += 1.0 * math.sqrt(mob) * speed
             # grain collisions on the wall: Poisson clicks, rate grows with grain speed and count
             n_grains = mob / obj.grain_mass_kg
             rate = np.minimum(n_grains, 3000.0) * speed * 2.0

@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 from typer.testing import CliRunner
 
@@ -143,3 +144,58 @@ def test_real_subprocess_prints_only_json_on_stdout(good: Path, tmp_path: Path) 
         capture_output=True, text=True, timeout=300,
     )
     assert bad.returncode == 1 and bad.stdout == "" and "Traceback" not in bad.stderr
+
+
+@pytest.mark.slow
+def test_killed_ingest_leaves_no_dataset_and_the_rerun_cleans_up(tmp_path: Path) -> None:
+    import os
+    import signal
+    import time
+
+    for i in range(6):
+        write(tmp_path / f"r{i}.mcap", Spec(duration_s=4.0, seed=i, trial_id=f"r{i}"))
+    out = tmp_path / "ds"
+    proc = subprocess.Popen([sys.executable, "-m", "tactilecli.cli.main", "ingest", *(str(tmp_path / f"r{i}.mcap")
+                             for i in range(6)), "--out", str(out)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    staging = tmp_path / f".ds.staging-{proc.pid}"
+    while time.time() < deadline and not (staging.exists() and any(staging.glob("t1"))):
+        if proc.poll() is not None:
+            break
+        time.sleep(0.02)
+    if proc.poll() is None:
+        os.kill(proc.pid, signal.SIGKILL)
+    proc.wait(timeout=60)
+    if proc.returncode == 0:
+        pytest.skip("ingest finished before it could be killed (machine too fast for this check)")
+    assert not out.exists()
+    res = run(*(str(tmp_path / f"r{i}.mcap") for i in range(6)), "--out", str(out))
+    assert res.exit_code == 0, res.output
+    assert sorted(p.name for p in tmp_path.iterdir() if not p.name.endswith(".mcap")) == ["ds"]
+
+
+RECORDINGS = Path(__file__).resolve().parents[2] / "fixtures" / "recordings"
+
+
+@pytest.mark.parametrize(
+    ("name", "topic_map"),
+    [("tactilecli_trial.mcap", None), ("ros1_trial.bag", None), ("rosbag2_mcap", None),
+     ("rosbag2_sqlite3", None), ("franka_ros.bag", "franka_ros"), ("franka_ros2.mcap", "franka_ros2")],
+)
+def test_every_input_format_ingests(name: str, topic_map: str | None, tmp_path: Path) -> None:
+    """The recording fixtures (MCAP, ROS 1 bag, rosbag2 folders, franka topic maps) all ingest."""
+    src = RECORDINGS / name
+    if not src.exists():
+        pytest.skip(f"{src} is not there (fixtures/recordings/make_fixtures.py writes it)")
+    args = [str(src), "--out", str(tmp_path / "ds"), "--window", "0.25", "--hop", "0.125", "--json"]
+    if topic_map:
+        args += ["--topic-map", topic_map]
+    res = run(*args)
+    assert res.exit_code == 0, res.output
+    doc = json.loads(res.stdout)
+    assert doc["n_trials"] == 1 and doc["n_windows"] >= 2 and doc["n_valid"] >= 1
+    from tactilecli.dataset import open_dataset
+
+    ds = open_dataset(tmp_path / "ds")
+    assert ds.mel.shape[2:] == (64, 35) and ds.wrench.shape[1:] == (25, 6) and ds.velocity.shape[1:] == (25, 3)
+    assert np.isfinite(ds.mel).all() and np.isfinite(ds.velocity).all()

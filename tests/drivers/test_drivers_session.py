@@ -104,7 +104,7 @@ def test_sigkill_leaves_a_recoverable_file(tmp_path: Path) -> None:
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     rec = read_recording(out)
-    assert rec.warnings and "recovered" in rec.warnings[0]
+    assert any("recovered" in w for w in rec.warnings), rec.warnings
     assert rec.wrench is not None and rec.wrench.values.shape[0] > 100
     assert rec.audio is not None and rec.audio.samples.shape[0] > 44100
     assert (rec.end_ns - rec.start_ns) / 1e9 < 200  # cut before the 223 s trial ended

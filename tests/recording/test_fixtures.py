@@ -77,3 +77,14 @@ def test_franka_ros2_fixture_decodes_in_anyreader_without_ros() -> None:
         [msg.o_f_ext_hat_k.wrench.force.y, msg.measured_joint_state.position[1]],
         [EXPECTED["short"]["wrench"][0][1], EXPECTED["short"]["q"][0][1]],
     )
+
+
+def test_franka_ros2_twist_field_instead_of_kinematics(tmp_path: Path) -> None:
+    m = tmp_path / "m.yaml"
+    m.write_text(
+        "base: franka_ros2\nvelocity: {topic: /franka_robot_state_broadcaster/robot_state, field: o_dp_ee_d}\n"
+    )
+    rec = read_recording(FIX / "franka_ros2.mcap", m)
+    assert rec.velocity is not None and rec.velocity.values.shape == (EXPECTED["short"]["n_100hz"], 3)
+    assert (rec.velocity.values == 0).all()  # the fixture leaves the desired twist at zero
+    assert rec.wrench is not None and rec.wrench.values.shape == (EXPECTED["short"]["n_100hz"], 6)

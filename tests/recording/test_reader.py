@@ -120,6 +120,9 @@ def test_empty_and_not_mcap(tmp_path: Path) -> None:
         read_recording(tmp_path / "n.mcap")
     with pytest.raises(RecordingError, match="no such file"):
         read_recording(tmp_path / "missing.mcap")
+    (tmp_path / "b.db3").write_bytes(b"SQLite format 3\x00" + bytes(100))
+    with pytest.raises(RecordingError, match="a rosbag2 sqlite3 file: pass the bag's folder"):
+        read_recording(tmp_path / "b.db3")
     (tmp_path / "dir").mkdir()
     with pytest.raises(RecordingError, match="without metadata.yaml"):
         read_recording(tmp_path / "dir")
@@ -222,3 +225,20 @@ def test_sigkill_mid_recording_keeps_flushed_chunks(tmp_path: Path) -> None:
     assert n >= 250  # at least the chunks closed before "ready" (3 s of log time, 0.5 s chunks)
     np.testing.assert_array_equal(rec.wrench.values[:, 0], np.arange(n))
     assert rec.audio.n_chunks >= 100
+
+
+def test_ep_event_with_bad_params_json(tmp_path: Path) -> None:
+    path = tmp_path / "e.mcap"
+    with RecordingWriter(path) as w:
+        w.write_audio_info(sample_rate=SR, channels=1)
+        w.write_audio(0, np.zeros((1024, 1), dtype=np.int16))
+        w.write_wrench(0, (0, 0, 0), (0, 0, 0))
+        w.write_twist(0, (0, 0, 0), (0, 0, 0))
+        w.write_message(
+            "/tactile/ep_event",
+            "tactilecli_msgs/msg/EpEvent",
+            7,
+            {"ep": "shake", "kind": "begin", "params_json": "{amplitude: 3"},
+        )
+    with pytest.raises(RecordingError, match=r"/tactile/ep_event at 7 ns: EP event params are not a JSON object"):
+        read_recording(path)

@@ -81,18 +81,18 @@ class Chain:
 
 @pytest.fixture
 def quick_report(monkeypatch: pytest.MonkeyPatch) -> list[list[Path]]:
-    """build_report replaced by a stand-in (the real one runs in the first test): records its inputs."""
+    """build_report_detailed replaced by a stand-in (the real one runs in the first test): records its inputs."""
     import tactilecli.report.builder as builder
 
     seen: list[list[Path]] = []
 
-    def fake(inputs: list[Path], out: Path, *, fmt: str = "html") -> Path:
+    def fake(inputs: list[Path], out: Path, *, fmt: str = "html", on_progress: Any = None) -> builder.ReportResult:
         seen.append(list(inputs))
         Path(out).mkdir(parents=True, exist_ok=True)
         (Path(out) / "index.html").write_text("<html></html>")
-        return Path(out) / "index.html"
+        return builder.ReportResult(index=Path(out) / "index.html", format=fmt)
 
-    monkeypatch.setattr(builder, "build_report", fake)
+    monkeypatch.setattr(builder, "build_report_detailed", fake)
     return seen
 
 

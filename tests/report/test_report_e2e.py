@@ -57,6 +57,8 @@ def test_report_of_a_real_run(tiny_run: tuple[Path, Path], tmp_path: Path) -> No
     assert "EP segments and streams from the run" in page, "the timeline is drawn from the run's dataset"
     vocab = list(csv.DictReader(io.StringIO((out / "tables" / "vocab.csv").read_text())))
     assert [r["Run / vocabulary"] for r in vocab] == ["run / training (from RUN/eval)", "run / paraphrases", "run / strict"]
+    # 6 trials + anchors: fewer points than UMAP's default 15 neighbours, still a UMAP layout (no PCA fallback)
+    assert not any("PCA" in n for n in doc["notes"])
 
 
 def test_bad_run_file_fails_in_a_subprocess(tiny_run: tuple[Path, Path], tmp_path: Path) -> None:

@@ -96,13 +96,6 @@ def test_few_points_fall_back_to_pca_and_mismatched_anchors_are_noted(tmp_path: 
     assert Image.open(png).size[0] > 300
 
 
-@pytest.mark.slow
-def test_umap_with_fewer_points_than_neighbours(tmp_path: Path) -> None:
-    x = np.random.default_rng(0).normal(size=(9, 16))
-    xy, method = _project(x, 0)
-    assert method == "UMAP" and xy.shape == (9, 2) and np.isfinite(xy).all()
-
-
 def _tiny_store(path: Path, trial_ids: list[str], n_win: int) -> Path:
     from tactilecli.dataset import write_store
 

@@ -164,3 +164,28 @@ def test_squeeze_dents_thin_walls_only() -> None:
     f_soft, d_soft = physics.squeeze(soft, closure)
     f_hard, d_hard = physics.squeeze(hard, closure)
     assert d_soft[0] > 2e-3 > d_hard[0] and f_hard[0] > f_soft[0]
+
+
+def test_simulate_sensors_from_a_foreign_motion_with_ep_events() -> None:
+    """What the franky driver does: a measured motion plus EP events -> a complete trial."""
+    from tactilecli.recording.types import EpEvent
+
+    obj = make_object("ext", "glass", "rigid", "liquid", "half", radius_m=0.03, height_m=0.12)
+    n = 6 * MOTION_RATE
+    t = np.arange(n) / MOTION_RATE
+    z0 = obj.height_m - 0.025
+    z = z0 + 0.03 * np.clip(t / 1.0, 0, 1)  # lift 3 cm, then tap 5 times from 2 s to 4.5 s
+    tap = (t >= 2.0) & (t < 4.5)
+    z[tap] = z0 + 0.03 * np.abs(np.cos(np.pi * (t[tap] - 2.0) / 0.5))
+    motion = Motion(10**18, np.c_[np.full(n, 0.5), np.zeros(n), z],
+                    np.repeat(np.diag([1.0, -1.0, -1.0])[None], n, axis=0), np.full(n, 2 * obj.radius_m - 1e-3))
+    events = [EpEvent(10**18 + 2 * 10**9, "tap_table", "begin", 0), EpEvent(10**18 + 45 * 10**8, "tap_table", "end", 0)]
+    out = simulate_sensors(obj, motion, events, seed=3, n_mics=2)
+    assert out.wrench.shape == (600, 6) and out.velocity.shape == (600, 6) and out.audio.shape == (6 * 44100, 2)
+    assert np.all(np.diff(out.stamps_ns) == 10_000_000) and out.audio_t0_ns == 10**18
+    env = np.abs(out.audio[:, 0].astype(np.float64))
+    quiet = env[int(1.2 * 44100):int(1.9 * 44100)].max()
+    for k in range(5):  # each tap touches the table at 2.25 + 0.5 k s
+        i = int((2.25 + 0.5 * k) * 44100)
+        assert env[i - 400:i + 2000].max() > 5 * quiet
+    assert simulate_sensors(obj, motion, events, seed=3).audio.tobytes() == out.audio.tobytes()

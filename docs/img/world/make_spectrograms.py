@@ -49,7 +49,7 @@ def main() -> None:
                          f"{obj.total_mass_kg * 1000:.0f} g) - fingertip mic 1", fontsize=9)
             fig.tight_layout()
             out = HERE / f"{name.replace(':', '_')}.png"
-            fig.savefig(out, dpi=72)
+            fig.savefig(out, dpi=60)
             plt.close(fig)
             print(out, out.stat().st_size)
 

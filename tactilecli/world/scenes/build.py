@@ -197,6 +197,8 @@ def build_scene_xml(
                 if geom.get("class") == "collision" and geom.get("mesh"):
                     body.remove(geom)
     for body in robot.iter("body"):
+        body.set("gravcomp", "1")  # the FR3 controller compensates gravity
+    for body in robot.iter("body"):
         if body.get("name") == "hand":
             ET.SubElement(body, "site", name="tcp", pos=f"0 0 {TCP_OFFSET}", size="0.005", rgba="1 0 0 0", group="4")
             ET.SubElement(body, "camera", name="wrist", pos="0.065 0 0.02", quat="0 1 0 0.18", fovy="75")

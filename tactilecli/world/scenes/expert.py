@@ -85,7 +85,7 @@ class ExpertConfig:
 
     speed_m_s: float = 0.25          # average Cartesian speed of free moves
     approach_m: float = 0.10         # pre-grasp stand-off
-    lift_z_m: float = 0.30           # carry height of the TCP
+    lift_z_m: float = 0.40           # carry height of the TCP (carried objects clear standing ones)
     squeeze_m: float = 0.012         # commanded width below the object's width
     open_margin_m: float = 0.025     # opened width above the object's width
     pour_angle_rad: float = 2.1      # wrist roll while pouring (~120 degrees)
@@ -110,10 +110,18 @@ class Expert:
         return np.concatenate([self.q, [self.width]])
 
     def move(self, pos: np.ndarray, rot: np.ndarray, *, duration_s: float | None = None) -> Iterator[np.ndarray]:
+        """A short move: the goal solved by continuation from the current posture (same posture
+        family), reached by a minimum-jerk joint interpolation (close to a straight line for the
+        short approach, lift and descent moves it is used for). Falls back to per-step
+        Cartesian IK where the continuation does not reach the goal."""
         p0, r0 = self._fk(self.q)
         dist = float(np.linalg.norm(pos - p0))
         if duration_s is None:
             duration_s = max(0.6, dist / self.cfg.speed_m_s)
+        q1, err = self.sim.solve_ik(pos, rot, self.q, scratch=self._scratch, iters=200, rest=self.q)
+        if err < 2e-3:
+            yield from self.move_to_q(q1, duration_s=max(duration_s, float(np.max(np.abs(q1 - self.q))) / 1.2))
+            return
         n = max(1, int(round(duration_s * CONTROL_HZ)))
         for k in range(1, n + 1):
             s = k / n
@@ -181,6 +189,13 @@ class Expert:
             yield self._action()
 
     def home(self) -> Iterator[np.ndarray]:
+        """Up, then along a straight line to the home pose, then exactly into HOME_Q."""
+        p, r = self._fk(self.q)
+        hp, hr = self._fk(np.asarray(HOME_Q, dtype=float))
+        up = np.array([p[0], p[1], max(p[2], self.cfg.lift_z_m)])
+        if up[2] - p[2] > 0.01:
+            yield from self.move(up, r, duration_s=0.6)
+        yield from self.move(hp, hr)
         q0, q1 = self.q.copy(), np.asarray(HOME_Q, dtype=float)
         n = max(8, int(round(float(np.max(np.abs(q1 - q0))) / 1.2 * CONTROL_HZ)))
         for k in range(1, n + 1):
@@ -228,7 +243,7 @@ class Expert:
             high = np.array([low[0], low[1], cfg.lift_z_m])
             q_high, _ = self.sim.solve_ik(high, rot, q_low, scratch=self._scratch, iters=150, rest=q_low)
             yield from self.move_to_q(q_high)
-            yield from self.move(low, rot)
+            yield from self.move_to_q(q_low, duration_s=1.0)
             yield from self.move(grasp_p, rot, duration_s=0.8)
         yield from self.grip(width - cfg.squeeze_m)
         yield from self.move(grasp_p + [0, 0, 0.06], rot, duration_s=0.6)
@@ -256,10 +271,13 @@ class Expert:
             bottom_z = region.floor_z + 0.008
         goal = np.array([cx, cy, bottom_z + spec.height_m / 2 + hold_dz])
         high = np.array([cx, cy, max(cfg.lift_z_m, goal[2] + 0.1)])
-        # Carry along a straight line at carry height (joint-space moves may swing the arm
-        # through other objects when the posture changes).
-        yield from self.move(high, rot)
-        yield from self.move(goal, rot, duration_s=1.2)
+        # Solve the low goal first (all seeds), carry that posture up to the point above it and
+        # go there in joint space at carry height; then straight down in the same family.
+        q_goal = self.solve(goal, rot)
+        q_high, _ = self.sim.solve_ik(high, rot, q_goal, scratch=self._scratch, iters=150, rest=q_goal)
+        yield from self.move_to_q(q_high, duration_s=max(1.0, float(np.linalg.norm(high - tcp)) / cfg.speed_m_s,
+                                                         float(np.max(np.abs(q_high - self.q))) / 1.2))
+        yield from self.move_to_q(q_goal, duration_s=1.2)
         yield from self.idle(4)  # let the swing of the carry die out before letting go
         yield from self.grip(min(MAX_WIDTH, 2 * spec.radius_m + cfg.open_margin_m))
         # Straight up: the open fingers slide past the object's top (retreating backwards

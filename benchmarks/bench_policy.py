@@ -1,0 +1,169 @@
+"""Benchmark the context-aware ACT policy: inference per action chunk and training throughput.
+
+Ours, timed in this run:
+- inference: one ``predict_chunk`` (batch 1, chunk 64) of the ``default`` configuration (the
+  speed goal: <= 20 ms) with a 384-d text context, two 96x96 cameras and the vibrotactile token;
+- training: forward + backward + Adam step at batch 32, fp32 and bf16 autocast, for the
+  ``lerobot-size`` configuration (dim 512, ff 3200, 4 encoder layers, one decoder layer, 4 CVAE
+  encoder layers, ResNet18 layout, two 3x128x128 cameras, chunk 64) and for ``default``; and the
+  whole training loop (data reading + augmentation + step) of ``train_policy`` on a synthetic
+  demonstration set.
+
+The alternative, LeRobot 0.6.1's ACT (same machine, 2 threads; issue 8's reference figures): it
+is *not* re-measured here, because LeRobot needs torchvision, which does not import beside the
+local torch; its figures are printed as given: 55-64 ms per chunk fp32 (about 90 ms with seven
+decoder layers), a batch-32 training step of about 4.0 s fp32 and 2.1 s bf16, 51.6M parameters.
+
+Prints one JSON document. ``--quick`` uses fewer repetitions (for a smoke run).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import torch
+
+from tactilecli.policy.act.configuration import preset_config
+from tactilecli.policy.act.modeling import ContextACT
+
+LEROBOT_REFERENCE = {
+    "source": "issue 8 (LeRobot 0.6.1 ACT measured on this machine, 2 threads; not re-measured in this run)",
+    "n_parameters": 51_600_000,
+    "chunk_ms_fp32": [55, 64],
+    "chunk_ms_fp32_seven_decoder_layers": 90,
+    "train_step_s_batch32": {"fp32": 4.0, "bf16": 2.1},
+    "train_samples_per_s": {"fp32": round(32 / 4.0, 2), "bf16": round(32 / 2.1, 2)},
+}
+
+
+def _batch(cfg, b: int, *, train: bool) -> dict[str, torch.Tensor]:
+    g = torch.Generator().manual_seed(0)
+    h, w = cfg.image_size
+    out = {
+        "qpos": torch.rand(b, 8, generator=g) * 2 - 1,
+        "ext": torch.rand(b, 3, h, w, generator=g),
+        "wrist": torch.rand(b, 3, h, w, generator=g),
+        "mel": torch.randn(b, cfg.n_mics, cfg.mel_bins, cfg.mel_frames, generator=g),
+        "object_xyz": torch.rand(b, 3, generator=g) * 2 - 1,
+        "context": torch.randn(b, cfg.context_dim, generator=g),
+    }
+    if train:
+        out["action"] = torch.rand(b, cfg.chunk_size, 8, generator=g) * 2 - 1
+        out["action_is_pad"] = torch.zeros(b, cfg.chunk_size, dtype=torch.bool)
+    return out
+
+
+def _params(model: torch.nn.Module) -> int:
+    return sum(p.numel() for p in model.parameters())
+
+
+def bench_inference(preset: str, reps: int, *, image: int, context_dim: int = 384, **model_kw) -> dict:
+    data = {"context_dim": context_dim, "image_size": (image, image), **model_kw}
+    cfg = preset_config(preset, context="text", data=data).model
+    model = ContextACT(cfg).eval()
+    batch = _batch(cfg, 1, train=False)
+    for _ in range(3):
+        model.predict_chunk(batch)
+    times = []
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        model.predict_chunk(batch)
+        times.append((time.perf_counter() - t0) * 1000)
+    times.sort()
+    return {"preset": preset, "image": [image, image], "n_parameters": _params(model),
+            "n_decoder_layers": cfg.n_decoder_layers, "chunk_size": cfg.chunk_size,
+            "ms_median": round(statistics.median(times), 2), "ms_min": round(times[0], 2),
+            "ms_p90": round(times[int(0.9 * (len(times) - 1))], 2), "reps": reps}
+
+
+def bench_train_step(preset: str, steps: int, *, image: int, bf16: bool, batch_size: int = 32) -> dict:
+    cfg = preset_config(preset, context="text", data={"context_dim": 384, "image_size": (image, image)}).model
+    torch.manual_seed(0)
+    model = ContextACT(cfg).train()
+    opt = torch.optim.Adam(model.parameters(), lr=4e-4, weight_decay=1e-4)
+    batch = _batch(cfg, batch_size, train=True)
+
+    def step() -> None:
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
+            loss, _ = model(batch)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+
+    step()  # warm-up
+    times = []
+    for _ in range(steps):
+        t0 = time.perf_counter()
+        step()
+        times.append(time.perf_counter() - t0)
+    med = statistics.median(times)
+    return {"preset": preset, "image": [image, image], "batch_size": batch_size, "bf16": bf16,
+            "n_parameters": _params(model), "step_s_median": round(med, 3), "step_s_min": round(min(times), 3),
+            "samples_per_s": round(batch_size / med, 2), "steps": steps}
+
+
+def bench_train_loop(epochs: int) -> dict:
+    """samples/s of the whole train_policy loop (data, augmentation, step) on a synthetic demo set."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    from tests.policy.conftest import write_demoset
+
+    from tactilecli.policy import train_policy
+
+    with tempfile.TemporaryDirectory() as tmp:
+        ds = write_demoset(Path(tmp) / "demos", episodes=6, steps=60, idle=10, size=96)
+        m = train_policy(ds, Path(tmp) / "run", context="none", preset="cpu",
+                         overrides={"train": {"epochs": epochs, "max_steps_per_epoch": 6}})
+    rates = [e["samples_per_s"] for e in m["epochs"]]
+    return {"preset": "cpu", "image": [96, 96], "batch_size": 32, "n_parameters": m["n_parameters"],
+            "samples_per_s_per_epoch": rates, "samples_per_s_median": round(statistics.median(rates), 2)}
+
+
+def main() -> None:
+    p = argparse.ArgumentParser()
+    p.add_argument("--quick", action="store_true")
+    p.add_argument("--threads", type=int, default=2)
+    a = p.parse_args()
+    torch.set_num_threads(a.threads)
+    reps, steps = (10, 2) if a.quick else (40, 4)
+    t0 = time.time()
+    doc = {
+        "benchmark": "policy",
+        "machine": {"cpu": platform.processor() or platform.machine(), "threads": torch.get_num_threads(),
+                    "loadavg_start": list(os.getloadavg()), "torch": torch.__version__},
+        "inference": {
+            "default": bench_inference("default", reps, image=96),
+            "default_128px": bench_inference("default", reps, image=128),
+            "cpu": bench_inference("cpu", reps, image=96),
+            "lerobot_size": bench_inference("lerobot-size", max(3, reps // 4), image=128),
+        },
+        "training_step": {
+            "lerobot_size_fp32": bench_train_step("lerobot-size", steps, image=128, bf16=False),
+            "lerobot_size_bf16": bench_train_step("lerobot-size", steps, image=128, bf16=True),
+            "default_fp32": bench_train_step("default", steps, image=96, bf16=False),
+        },
+        "training_loop": bench_train_loop(2 if a.quick else 3),
+        "alternative_lerobot_act": LEROBOT_REFERENCE,
+    }
+    doc["machine"]["loadavg_end"] = list(os.getloadavg())
+    ours = doc["training_step"]
+    doc["comparison"] = {
+        "chunk_ms_default_vs_goal_20": doc["inference"]["default"]["ms_median"],
+        "train_samples_per_s_lerobot_size_vs_lerobot": {
+            "fp32": [ours["lerobot_size_fp32"]["samples_per_s"], LEROBOT_REFERENCE["train_samples_per_s"]["fp32"]],
+            "bf16": [ours["lerobot_size_bf16"]["samples_per_s"], LEROBOT_REFERENCE["train_samples_per_s"]["bf16"]],
+        },
+    }
+    doc["time_s"] = round(time.time() - t0, 1)
+    print(json.dumps(doc, indent=2))
+
+
+if __name__ == "__main__":
+    main()
