@@ -22,6 +22,7 @@ from typing import Any, TypeVar
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.progress import (
     BarColumn,
     MofNCompleteColumn,
@@ -36,7 +37,7 @@ from tactilecli.errors import TactileError
 __all__ = ["STATE", "cli_command", "console", "emit_json", "progress_bar", "to_jsonable"]
 
 #: Human-facing output: always stderr, so stdout stays clean for ``--json``.
-console = Console(stderr=True, highlight=False)
+console = Console(stderr=True, highlight=False, emoji=False)
 
 
 class _State:
@@ -58,7 +59,7 @@ def cli_command(fn: F) -> F:
         except TactileError as exc:
             if STATE.debug:
                 console.print_exception()
-            console.print(f"[bold red]error:[/] {exc}", markup=True, soft_wrap=True)
+            console.print(f"[bold red]error:[/] {escape(str(exc))}", markup=True, soft_wrap=True)
             raise typer.Exit(1) from None
         except KeyboardInterrupt:
             console.print("[yellow]interrupted[/]")

@@ -23,6 +23,7 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
 from tactilecli import errors as _errors
@@ -241,8 +242,8 @@ class _Assembler:
         self.arrays: dict[str, NpyAppender] = {}
         self.trials: list[dict[str, Any]] = []
         self.windows: list[pd.DataFrame] = []
-        self.moments_train = {k: None for k in ("mel", "wrench", "velocity")}  # type: dict[str, Moments | None]
-        self.moments_all = dict(self.moments_train)
+        self.moments_train: dict[str, Moments | None] = {k: None for k in ("mel", "wrench", "velocity")}
+        self.moments_all: dict[str, Moments | None] = dict(self.moments_train)
         self.warnings: list[str] = []
         self.streams: dict[str, dict[str, float]] = {}
         self.first = 0
@@ -263,8 +264,6 @@ class _Assembler:
             self.shape = shape
             self.arrays = {}
             for name in ("mel", "wrench", "velocity"):
-                import numpy as np
-
                 arr = np.load(tdir / f"{name}.npy", mmap_mode="r")
                 self.arrays[name] = NpyAppender(self.staging / f"{name}.npy", arr.dtype, arr.shape[1:])
                 del arr

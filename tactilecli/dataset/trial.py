@@ -118,8 +118,13 @@ def process_trial(path: str | Path, out_dir: str | Path, options: TrialOptions) 
     channels = audio.channels
 
     # Audio validity per window: no invalid sample in [a, a + n_audio).
-    bad_cum = np.concatenate([[0], np.cumsum(~audio.valid, dtype=np.int64)])
-    audio_ok = (bad_cum[plan.audio_start + n_audio] - bad_cum[plan.audio_start]) == 0 if n else np.zeros(0, bool)
+    bad = np.flatnonzero(~audio.valid)  # usually empty
+    if bad.size and n:
+        first_bad = np.searchsorted(bad, plan.audio_start, side="left")  # first invalid sample >= start
+        nxt = np.append(bad, np.iinfo(np.int64).max)[first_bad]
+        audio_ok = nxt >= plan.audio_start + n_audio
+    else:
+        audio_ok = np.ones(n, dtype=bool)
     wrench_rows, wrench_ok = wrench.sample(plan.vector_ns, max_gap_s=wcfg.max_gap_s)
     vel_rows, vel_ok = velocity.sample(plan.vector_ns, max_gap_s=wcfg.max_gap_s)
     valid = audio_ok & wrench_ok.all(axis=1) & vel_ok.all(axis=1) if n else np.zeros(0, bool)

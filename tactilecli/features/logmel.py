@@ -28,7 +28,7 @@ import torch
 
 from tactilecli.errors import ConfigError
 
-__all__ = ["LogMel", "LogMelConfig", "logmel"]
+__all__ = ["LogMel", "LogMelConfig", "logmel", "mel_filterbank"]
 
 #: int16 full scale: samples are divided by this to lie in [-1, 1).
 INT16_SCALE = 32768.0
@@ -107,6 +107,50 @@ class LogMelConfig:
         return d
 
 
+def _hz_to_mel(f: np.ndarray, htk: bool) -> np.ndarray:
+    f = np.asanyarray(f, dtype=np.float64)
+    if htk:
+        return 2595.0 * np.log10(1.0 + f / 700.0)
+    f_sp = 200.0 / 3
+    mels = f / f_sp
+    min_log_hz, min_log_mel, logstep = 1000.0, 1000.0 / f_sp, np.log(6.4) / 27.0
+    return np.where(f >= min_log_hz, min_log_mel + np.log(np.maximum(f, 1e-300) / min_log_hz) / logstep, mels)
+
+
+def _mel_to_hz(m: np.ndarray, htk: bool) -> np.ndarray:
+    m = np.asanyarray(m, dtype=np.float64)
+    if htk:
+        return 700.0 * (10.0 ** (m / 2595.0) - 1.0)
+    f_sp = 200.0 / 3
+    freqs = f_sp * m
+    min_log_hz, min_log_mel, logstep = 1000.0, 1000.0 / f_sp, np.log(6.4) / 27.0
+    return np.where(m >= min_log_mel, min_log_hz * np.exp(logstep * (m - min_log_mel)), freqs)
+
+
+def mel_filterbank(cfg: LogMelConfig) -> np.ndarray:
+    """float32 [shape=(n_mels, n_fft // 2 + 1)], the same numbers as ``librosa.filters.mel``.
+
+    Written out (librosa 0.10/0.11's algorithm, same operation order and float32 storage) so
+    that ingest workers need not import librosa and scipy.signal; checked against librosa in
+    tests/features/test_logmel.py. Slaney or no normalisation; other norms go through librosa.
+    """
+    n_bins = 1 + cfg.n_fft // 2
+    fftfreqs = np.fft.rfftfreq(n=cfg.n_fft, d=1.0 / cfg.sample_rate)
+    mel_f = _mel_to_hz(np.linspace(_hz_to_mel(np.asarray(cfg.fmin), cfg.htk),
+                                   _hz_to_mel(np.asarray(cfg.fmax), cfg.htk), cfg.n_mels + 2), cfg.htk)
+    fdiff = np.diff(mel_f)
+    ramps = np.subtract.outer(mel_f, fftfreqs)
+    weights = np.zeros((cfg.n_mels, n_bins), dtype=np.float32)
+    for i in range(cfg.n_mels):
+        lower = -ramps[i] / fdiff[i]
+        upper = ramps[i + 2] / fdiff[i + 1]
+        weights[i] = np.maximum(0, np.minimum(lower, upper))
+    if cfg.mel_norm == "slaney":
+        enorm = 2.0 / (mel_f[2:cfg.n_mels + 2] - mel_f[:cfg.n_mels])
+        weights *= enorm[:, np.newaxis]
+    return weights
+
+
 class LogMel:
     """Per-window log-mel spectrogram of a batch of windows.
 
@@ -120,18 +164,23 @@ class LogMel:
         self, config: LogMelConfig | None = None, *, block_bytes: int = 1 << 21, n_groups: int = 4,
         threads: int | None = 1,
     ) -> None:
-        import librosa
-
         self.config = cfg = config or LogMelConfig()
         self.dtype = torch.float32 if cfg.precision == "float32" else torch.float64
-        try:
-            fb = librosa.filters.mel(
-                sr=cfg.sample_rate, n_fft=cfg.n_fft, n_mels=cfg.n_mels, fmin=cfg.fmin, fmax=cfg.fmax,
-                htk=cfg.htk, norm=cfg.mel_norm, dtype=np.float32,
-            )
-            win = librosa.filters.get_window(cfg.window, cfg.n_fft, fftbins=True)
-        except Exception as exc:  # librosa raises ParameterError/ValueError for bad windows or norms
-            raise ConfigError(f"log-mel window {cfg.window!r} / mel_norm {cfg.mel_norm!r}: {exc}") from exc
+        if cfg.window == "hann" and cfg.mel_norm in ("slaney", None):
+            # The common case without importing librosa/scipy.signal (seconds per worker process).
+            fb = mel_filterbank(cfg)
+            win = torch.hann_window(cfg.n_fft, periodic=True, dtype=torch.float64).numpy()
+        else:
+            import librosa
+
+            try:
+                fb = librosa.filters.mel(
+                    sr=cfg.sample_rate, n_fft=cfg.n_fft, n_mels=cfg.n_mels, fmin=cfg.fmin, fmax=cfg.fmax,
+                    htk=cfg.htk, norm=cfg.mel_norm, dtype=np.float32,
+                )
+                win = librosa.filters.get_window(cfg.window, cfg.n_fft, fftbins=True)
+            except Exception as exc:  # librosa raises ParameterError/ValueError for bad windows or norms
+                raise ConfigError(f"log-mel window {cfg.window!r} / mel_norm {cfg.mel_norm!r}: {exc}") from exc
         touched = np.flatnonzero(fb.any(axis=0))
         if touched.size == 0:
             raise ConfigError(f"log-mel fmin {cfg.fmin} / fmax {cfg.fmax}: no FFT bin falls in any mel band")
@@ -275,6 +324,21 @@ class LogMel:
         return self.into(windows, out)
 
 
+_CACHE: dict[tuple[LogMelConfig, int], LogMel] = {}
+
+
 def logmel(windows: np.ndarray | torch.Tensor, config: LogMelConfig | None = None) -> np.ndarray:
-    """One-shot helper: float32 dB [shape=(..., n_mels, n_frames)] of windows [shape=(..., n_samples)]."""
-    return LogMel(config)(windows)
+    """float32 dB [shape=(..., n_mels, n_frames)] of windows [shape=(..., n_samples)].
+
+    Reuses one :class:`LogMel` (filterbank and buffers) per configuration and thread, so calling
+    it every control step costs only the transform.
+    """
+    import threading
+
+    key = (config or LogMelConfig(), threading.get_ident())
+    lm = _CACHE.get(key)
+    if lm is None:
+        if len(_CACHE) > 16:
+            _CACHE.clear()
+        lm = _CACHE[key] = LogMel(key[0])
+    return lm(windows)

@@ -68,6 +68,9 @@ class TactileRepModel(nn.Module):
         if "velocity" in c.modalities:
             enc["velocity"] = SeriesEncoder(d_in=3, hidden=c.mlp_hidden, d_token=c.d_token)
         self.encoders = nn.ModuleDict(enc)
+        # One LayerNorm per modality: the three encoders' tokens come out at very different scales
+        # (max+mean of ReLU features), and the scorer would otherwise rank whole modalities by scale.
+        self.token_norms = nn.ModuleDict({m: nn.LayerNorm(c.d_token) for m in enc})
         self.fuse = nn.Linear(c.d_token, c.d_hidden)
         if c.selection == "topk":
             self.topk: sel.TopK | None = sel.TopK(c.d_hidden, c.k)
@@ -95,7 +98,7 @@ class TactileRepModel(nn.Module):
             x = x[rows]
         if modality == "vibro":
             x = x.contiguous(memory_format=torch.channels_last) if self.config.extra.get("channels_last") else x
-        return self.encoders[modality](x)
+        return self.token_norms[modality](self.encoders[modality](x))
 
     def token_grid(self, batch: dict[str, torch.Tensor], chunk: int = 0) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Encode every window: (tokens (B, L, d_token), valid (B, L), ep (B, L)).

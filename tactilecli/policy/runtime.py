@@ -6,9 +6,10 @@ queried every step and the predictions for the current step from every earlier c
 averaged with ACT's weights ``w_i = exp(-m * i)`` (i = 0 for the oldest prediction).
 
 Idle: the demonstrations end each object's segment with idle steps (the action repeats the last
-target). A newly predicted chunk whose executed part stays within ``idle_tolerance`` (in the
-[-1, 1] scaled units) of the current joint state is *idle*: the object is done and a multi-object
-rollout moves to the next object.
+target, the home pose). A newly predicted chunk whose executed part holds still (spread below
+``idle_tolerance`` in the [-1, 1] scaled units) at the current joint state (within twice that)
+is *idle*: the object is done and a multi-object rollout moves to the next object. Short pauses
+inside a segment (a few steps while the gripper closes) do not fill the 32 executed steps.
 """
 
 from __future__ import annotations
@@ -80,10 +81,12 @@ class PolicyRunner:
         return out
 
     def _is_idle(self, chunk: np.ndarray, obs: Any) -> bool:
-        # compared in the action's scaling: an idle action repeats the current state as its target
+        """Idle: the executed part of the chunk holds still (spread < tolerance) at the current state
+        (within 2x tolerance, which allows for the controller's steady-state tracking error)."""
         a = self.norm.scale("action", chunk[: self.cfg.n_action_steps])
         q = self.norm.scale("action", np.asarray(obs.qpos, np.float32).reshape(1, -1))
-        return bool(np.abs(a - q).max() < self.idle_tolerance)
+        still = float(np.ptp(a, axis=0).max()) < self.idle_tolerance
+        return still and float(np.abs(a - q).max()) < 2 * self.idle_tolerance
 
     def act(self, obs: Any) -> np.ndarray:
         """Next action (8,): 7 joint targets (rad) + gripper width (m). Sets ``idle`` on an idle chunk."""

@@ -28,9 +28,11 @@ def _topic_stats(topic: str, msgtype: str, t: np.ndarray) -> dict[str, Any]:
     n = int(t.shape[0])
     out: dict[str, Any] = {"topic": topic, "type": msgtype, "count": n}
     if n == 0:
-        out.update(first_s=None, last_s=None, rate_hz=None, gaps=0, max_gap_s=None)
+        out.update(first_ns=None, last_ns=None, first_s=None, last_s=None, rate_hz=None, gaps=0, max_gap_s=None)
         return out
     span = (int(t[-1]) - int(t[0])) / _NS
+    out["first_ns"] = int(t[0])
+    out["last_ns"] = int(t[-1])
     out["first_s"] = int(t[0]) / _NS
     out["last_s"] = int(t[-1]) / _NS
     out["rate_hz"] = round((n - 1) / span, 3) if n > 1 and span > 0 else None
@@ -47,16 +49,17 @@ def _topic_stats(topic: str, msgtype: str, t: np.ndarray) -> dict[str, Any]:
 
 
 def _summary(path: Path, fmt: str, topics: list[dict[str, Any]], **extra: Any) -> dict[str, Any]:
-    firsts = [t["first_s"] for t in topics if t["first_s"] is not None]
-    lasts = [t["last_s"] for t in topics if t["last_s"] is not None]
-    start = min(firsts) if firsts else None
-    end = max(lasts) if lasts else None
+    firsts = [t["first_ns"] for t in topics if t["first_ns"] is not None]
+    lasts = [t["last_ns"] for t in topics if t["last_ns"] is not None]
+    start = min(firsts) / _NS if firsts else None
+    end = max(lasts) / _NS if lasts else None
+    duration = (max(lasts) - min(firsts)) / _NS if firsts else 0.0
     return {
         "path": str(path),
         "format": fmt,
         "start_s": start,
         "end_s": end,
-        "duration_s": (end - start) if start is not None and end is not None else 0.0,
+        "duration_s": duration,
         "message_count": sum(t["count"] for t in topics),
         "topics": sorted(topics, key=lambda t: t["topic"]),
         **extra,

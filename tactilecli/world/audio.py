@@ -97,7 +97,12 @@ class AudioEngine:
         self.fs = int(sample_rate)
         self.n_mics = int(n_mics)
         self.rng = np.random.default_rng(np.random.SeedSequence([int(seed) & 0xFFFFFFFF, 0xA0D10]))
-        cm = content_modes(obj)
+        # grasp-to-grasp nuisances: how firmly the fingertips press (damping they add, coupling of
+        # each mode to each microphone), the room's level and the motor noise's level this trial
+        self.grip_loss = float(np.exp(self.rng.normal(math.log(2e-3), 0.5)))
+        cm = content_modes(obj, grip_loss=self.grip_loss)
+        self.room_level = ROOM_LEVEL * float(np.exp(self.rng.normal(0.0, 0.5)))
+        self.motor_level = MOTOR_LEVEL * float(np.exp(self.rng.normal(0.0, 0.3)))
         freqs = [cm.freq_hz]
         decays = [cm.decay_s]
         # container modes couple to each fingertip by the mode shape cos(n (phi_mic + phi0))
@@ -123,7 +128,7 @@ class AudioEngine:
         m_c, m_t, m_k = cm.gain.size, len(table), len(ceramic)
         self.groups = {0: slice(0, m_c), 1: slice(m_c, m_c + m_t), 2: slice(m_c + m_t, m_c + m_t + m_k + 1)}
         gains = np.zeros((self.n_mics, self.freq.size))
-        gains[:, :m_c] = g_cont
+        gains[:, :m_c] = g_cont * np.exp(self.rng.normal(0.0, 0.35, size=g_cont.shape))
         mic_jitter = np.exp(0.1 * self.rng.standard_normal((self.n_mics, 1)))
         gains[:, m_c:m_c + m_t] = 0.25 * tgain[None, :] * mic_jitter
         gains[:, m_c + m_t:m_c + m_t + m_k] = 0.35 * cgain[None, :] * mic_jitter
@@ -173,9 +178,9 @@ class AudioEngine:
         out = np.zeros((self.n_mics, n), np.float32)
         self._modal(out, n, exc, noise_env or {})
         for c in range(self.n_mics):
-            out[c] += ROOM_LEVEL * self._gather(self.room[c], n)
+            out[c] += self.room_level * self._gather(self.room[c], n)
         if motor_env is not None:
-            motor = self._gather(self.motor, n) * motor_env.astype(np.float32) * MOTOR_LEVEL
+            motor = self._gather(self.motor, n) * motor_env.astype(np.float32) * self.motor_level
             for c in range(self.n_mics):
                 out[c] += motor * (1.0 - 0.15 * c)
         for name, env in (noise_env or {}).items():

@@ -8,6 +8,8 @@
 - Unseen: 5 new container instances (new draws of geometry, wall substance and modes, not
   noisy copies), the same 9 configurations x 3 = 27 trials.
 
+Every trial re-fills its container (the content substance - water or juice, pasta, beans or
+rice, a wood block, a rubber ball or a stone - and the exact fill level are drawn per trial).
 Placement (where the object stands on the table, where the gripper holds it, how the fingertip
 microphones couple) is a nuisance: training placements come from one set of table spots, the
 evaluation sets from three new spots.
@@ -153,9 +155,11 @@ def containers() -> dict[str, ObjectSpec]:
     return out
 
 
-def _config_object(cid: str, config: Config) -> ObjectSpec:
+def _config_object(cid: str, config: Config, refill: str | None = None) -> ObjectSpec:
+    """A container with a configuration's contents. ``refill`` (a trial id) re-draws the content
+    substance and the exact fill level, as when the container is emptied and filled again."""
     content, fill, _, _ = config
-    return fill_container(containers()[cid], content, fill, seed=CATALOGUE_SEED)
+    return fill_container(containers()[cid], content, fill, seed=refill or CATALOGUE_SEED)
 
 
 def _train_assignment() -> list[tuple[Config, str]]:
@@ -210,7 +214,7 @@ def plan_trials(preset: str = "paper", seed: int = 0, *, train_per_config: int |
             continue
         tid = f"train-{cid}-{config[0]}-{config[1]}-{k:02d}"
         spot = TRAIN_SPOTS[_seed("spot", tid) % len(TRAIN_SPOTS)]
-        plans.append(TrialPlan("train", tid, _config_object(cid, config), placement(spot, f"train-{spot}", tid),
+        plans.append(TrialPlan("train", tid, _config_object(cid, config, tid), placement(spot, f"train-{spot}", tid),
                                _seed(seed, tid)))
     for split, which in (("seen", 0), ("unseen", 1)):
         for config, pair in EVAL_CONFIGS.items():
@@ -218,7 +222,7 @@ def plan_trials(preset: str = "paper", seed: int = 0, *, train_per_config: int |
             for k in range(EVAL_TRIALS_PER_CONFIG):
                 tid = f"{split}-{cid}-{config[0]}-{config[1]}-{k:02d}"
                 spot = EVAL_SPOTS[k]
-                plans.append(TrialPlan(split, tid, _config_object(cid, config),
+                plans.append(TrialPlan(split, tid, _config_object(cid, config, tid),
                                        placement(spot, f"eval-{k}", tid), _seed(seed, tid)))
     return plans
 

@@ -97,19 +97,20 @@ class ContentModes:
 GRIP_LOSS = 1.5e-3  # loss factor the two fingertips add to every wall mode
 
 
-def content_modes(spec: ObjectSpec) -> ContentModes:
+def content_modes(spec: ObjectSpec, grip_loss: float = 1.5e-3) -> ContentModes:
     """Shell modes lowered by the mass the contents add to the wall and damped by the contents.
 
     Added mass of a liquid on a shell mode of circumferential order n: rho_l R / n per unit of
     wetted area, so f_wet = f_dry / sqrt(1 + phi rho_l R / (n rho_w t)) with phi the wetted fraction.
     Grains add about a third of that mass and a large loss factor (0.15 sqrt(phi)); a solid piece
-    touches the wall at points (small extra loss).
+    touches the wall at points (small extra loss). ``grip_loss``: the loss the fingertips add
+    (it varies from grasp to grasp).
     """
     f = np.array([m.freq_hz for m in spec.modes], dtype=np.float64)
     n = np.array([m.n_circ for m in spec.modes], dtype=np.float64)
     tau = np.array([m.decay_s for m in spec.modes], dtype=np.float64)
     gain = np.array([m.gain for m in spec.modes], dtype=np.float64)
-    eta = 1.0 / (math.pi * f * tau) + GRIP_LOSS
+    eta = 1.0 / (math.pi * f * tau) + grip_loss
     phi = spec.fill_fraction
     rho_w_t = spec.density_kg_m3 * spec.wall_m
     ratio = np.zeros_like(f)

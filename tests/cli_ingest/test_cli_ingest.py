@@ -51,6 +51,11 @@ def test_truncated_file_recovers_with_a_warning(good: Path, tmp_path: Path) -> N
     assert 0 < doc["n_windows"] < 11 and any("recovered" in w for w in doc["warnings"])
 
 
+def written(path: Path, data: bytes) -> Path:
+    path.write_bytes(data)
+    return path
+
+
 def flipped(good: Path, tmp_path: Path) -> Path:
     b = bytearray(good.read_bytes())
     b[len(b) // 2] ^= 0xFF
@@ -63,9 +68,8 @@ def flipped(good: Path, tmp_path: Path) -> Path:
     ("make", "pattern"),
     [
         (lambda g, d: flipped(g, d), r"flip\.mcap: chunk at offset \d+: CRC mismatch"),
-        (lambda g, d: (d / "empty.mcap").write_bytes(b"") and d / "empty.mcap" or d / "empty.mcap",
-         r"empty\.mcap: empty file"),
-        (lambda g, d: (d / "text.mcap").write_text("hello, this is not a recording\n" * 4) and d / "text.mcap",
+        (lambda g, d: written(d / "empty.mcap", b""), r"empty\.mcap: empty file"),
+        (lambda g, d: written(d / "text.mcap", b"hello, this is not a recording\n" * 4),
          r"text\.mcap: not an MCAP file"),
         (lambda g, d: write(d / "novel.mcap", Spec(no_velocity=True)),
          r"novel\.mcap: topic /franka/ee_velocity .* is not in the recording; topics there: /franka/ee_wrench"),

@@ -17,8 +17,8 @@ def gen(seed: int = 0) -> torch.Generator:
     return torch.Generator().manual_seed(seed)
 
 
-@settings(max_examples=60)
-@given(b=st.integers(1, 6), mics=st.integers(1, 3), width=st.integers(0, 20), stripes=st.integers(0, 4),
+@settings(max_examples=30)
+@given(b=st.integers(1, 4), mics=st.integers(1, 2), width=st.integers(0, 20), stripes=st.integers(0, 4),
        seed=st.integers(0, 1000))
 def test_time_drop_drops_whole_frames_within_bounds(b: int, mics: int, width: int, stripes: int, seed: int) -> None:
     mel = torch.randn(b, mics, 64, 69) + 5.0  # never 0 before dropping

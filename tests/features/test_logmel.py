@@ -39,6 +39,7 @@ def sensor_like(n_windows: int, n: int = 22050, seed: int = 0) -> np.ndarray:
     return q
 
 
+@pytest.mark.slow
 def test_default_settings_match_librosa_within_1e3_db() -> None:
     q = sensor_like(12)
     x = q.astype(np.float32) / 32768.0
@@ -134,3 +135,14 @@ def test_bad_configs(kwargs: dict, match: str) -> None:
 def test_bad_window_name() -> None:
     with pytest.raises(ConfigError, match="window 'nonsense'"):
         LogMel(LogMelConfig(window="nonsense"))
+
+
+@pytest.mark.parametrize("kw", [{}, {"htk": True}, {"mel_norm": None},
+                                {"sample_rate": 48000, "n_fft": 2048, "fmin": 0.0, "fmax": 8000.0, "n_mels": 32}])
+def test_own_filterbank_is_librosas_bit_for_bit(kw: dict) -> None:
+    from tactilecli.features.logmel import mel_filterbank
+
+    c = LogMelConfig(**kw)
+    ref = librosa.filters.mel(sr=c.sample_rate, n_fft=c.n_fft, n_mels=c.n_mels, fmin=c.fmin, fmax=c.fmax,
+                              htk=c.htk, norm=c.mel_norm)
+    np.testing.assert_array_equal(mel_filterbank(c), ref)

@@ -61,8 +61,10 @@ def test_report_of_a_real_run(tiny_run: tuple[Path, Path], tmp_path: Path) -> No
     assert not any("PCA" in n for n in doc["notes"])
 
 
-def test_bad_run_file_fails_in_a_subprocess(tiny_run: tuple[Path, Path], tmp_path: Path) -> None:
-    run, _ = tiny_run
+def test_bad_run_file_fails_in_a_subprocess(tmp_path: Path) -> None:
+    from ._inputs_factory import write_run
+
+    run = write_run(tmp_path / "good")
     bad = tmp_path / "run"
     (bad / "eval").mkdir(parents=True)
     doc = json.loads((run / "eval" / "seen.json").read_text())

@@ -40,6 +40,7 @@ class StepRecord:
     obs: Observation
     action: np.ndarray
     target_xyz: np.ndarray
+    audio: np.ndarray | None = None  # int16 (2940, n_mics) heard during this step
 
 
 def expert_plan(expert: Expert, task: str, i: int, strategy: str) -> Iterator[np.ndarray]:
@@ -76,23 +77,19 @@ def run_expert(env: TaskEnv, *, on_step: Callable[[StepRecord], None] | None = N
     for i, spec in enumerate(sim.specs):
         strategy = strategies[i] if strategies is not None else expected_strategy(env.task, spec)
         first = step
-        actions = list_or_gen(expert_plan(expert, env.task, i, strategy))
         idle = env.task_spec.idle_steps
-        for action in _chain(actions, expert, idle):
+        for action in _chain(expert_plan(expert, env.task, i, strategy), expert, idle):
             if env.done:
                 break
             target_xyz = sim.object_pose(i)[0]
             rec = StepRecord(step, len(segments), obs, np.asarray(action, dtype=np.float64), target_xyz)
             obs = env.step(action)
+            rec.audio = obs.audio
             if on_step is not None:
                 on_step(rec)
             step += 1
         segments.append(Segment(len(segments), i, strategy, first, step - first))
     return segments
-
-
-def list_or_gen(gen: Iterator[np.ndarray]) -> Iterator[np.ndarray]:
-    return gen
 
 
 def _chain(actions: Iterator[np.ndarray], expert: Expert, idle: int) -> Iterator[np.ndarray]:

@@ -15,7 +15,7 @@ import mujoco
 import numpy as np
 
 from tactilecli.world.scenes.build import BOX_SIZE, HOME_Q
-from tactilecli.world.scenes.layout import PLACE_OFFSETS, PLACES, SINK
+from tactilecli.world.scenes.layout import PLACE_OFFSETS, PLACES, SINK, region_of
 from tactilecli.world.scenes.sim import CONTROL_HZ, MAX_WIDTH, SceneSim
 
 __all__ = ["SIDE_SEEDS", "SIDE_Q", "Expert", "ExpertConfig", "rot_side", "rot_top"]
@@ -230,16 +230,15 @@ class Expert:
             yield from self.move_joint(grasp_p + [0, 0, cfg.approach_m], rot)
             yield from self.move(grasp_p, rot, duration_s=0.8)
         else:
-            rot = rot_side_dir(side_pick_direction(pos[:2]))
             z = float(np.clip(pos[2], 0.045, top_z - 0.025))
             grasp_p = np.array([pos[0], pos[1], z])
+            rot, q_low = self._side_approach(i, grasp_p)
             back = -rot[:, 2] * cfg.approach_m
             back[2] = 0.0
             # Solve the low stand-off pose first (all seeds), carry that posture up to a point
             # high above it, turn the hand there in joint space, then go down and in along
             # straight lines in the same posture family.
             low = grasp_p + back
-            q_low = self.solve(low, rot)
             high = np.array([low[0], low[1], cfg.lift_z_m])
             q_high, _ = self.sim.solve_ik(high, rot, q_low, scratch=self._scratch, iters=150, rest=q_low)
             yield from self.move_to_q(q_high)
@@ -249,6 +248,52 @@ class Expert:
         yield from self.move(grasp_p + [0, 0, 0.06], rot, duration_s=0.6)
         lift = np.array([grasp_p[0], grasp_p[1], max(cfg.lift_z_m, grasp_p[2] + 0.12)])
         yield from self.move(lift, rot, duration_s=0.8)
+
+    def _side_approach(self, i: int, grasp_p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Choose the side-approach direction with the most room for the hand (20 cm across
+        the fingers) among tangential and radial approaches that the arm can reach."""
+        phi = float(np.arctan2(grasp_p[1], grasp_p[0]))
+        tangent = np.array([-np.sin(phi), np.cos(phi)])
+        radial = np.array([np.cos(phi), np.sin(phi)])
+        best: tuple[float, np.ndarray, np.ndarray] | None = None
+        for d in (tangent, -tangent, radial):
+            rot = rot_side_dir(d)
+            back = -rot[:, 2] * self.cfg.approach_m
+            back[2] = 0.0
+            q_low = self.solve(grasp_p + back, rot)
+            reach = float(np.linalg.norm(self._fk(q_low)[0] - (grasp_p + back)))
+            room = self._room(i, grasp_p, d, rot[:, 1]) - (0.5 if reach > 3e-3 else 0.0)
+            if best is None or room > best[0]:
+                best = (room, rot, q_low)
+        assert best is not None
+        return best[1], best[2]
+
+    def _room(self, i: int, grasp_p: np.ndarray, d: np.ndarray, across: np.ndarray) -> float:
+        """Least horizontal distance between the hand's footprint along the approach and any
+        other standing object or furniture wall (m)."""
+        pts = []
+        for shift in (0.0, self.cfg.approach_m):
+            for behind in (0.04, 0.08, 0.12):
+                for lateral in (-0.1, -0.05, 0.0, 0.05, 0.1):
+                    pts.append(grasp_p[:2] - (shift + behind) * d + lateral * across[:2])
+        pts_a = np.array(pts)
+        room = np.inf
+        for j in range(len(self.sim.specs)):
+            if j == i:
+                continue
+            pj, _ = self.sim.object_pose(j)
+            if region_of(pj[:2]) != "table":
+                continue
+            room = min(room, float(np.min(np.linalg.norm(pts_a - pj[:2], axis=1))) - self.sim.specs[j].radius_m)
+        for region in (*PLACES.values(), SINK):
+            if region.name not in self.sim.furniture_names:
+                continue
+            cx, cy = region.center
+            hx, hy = region.half[0] + 0.012, region.half[1] + 0.012
+            dx = np.maximum(np.abs(pts_a[:, 0] - cx) - hx, 0.0)
+            dy = np.maximum(np.abs(pts_a[:, 1] - cy) - hy, 0.0)
+            room = min(room, float(np.min(np.hypot(dx, dy))))
+        return room
 
     def place(self, i: int, grasp: str, place: str) -> Iterator[np.ndarray]:
         """Carry the held object ``i`` over ``place`` (a slot or ``recycle``), lower, release, retreat."""
