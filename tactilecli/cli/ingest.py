@@ -49,8 +49,8 @@ def register(app: typer.Typer, groups: dict[str, typer.Typer]) -> None:
         jobs: Annotated[int, typer.Option("--jobs", "-j", help="Recordings processed in parallel.")] = 1,
         topic_map: Annotated[str | None, typer.Option(
             "--topic-map", help="Built-in map (tactilecli, franka_ros2, franka_ros) or a YAML/TOML file.")] = None,
-        window: Annotated[float, typer.Option("--window", help="Window length [s].")] = 0.5,
-        hop: Annotated[float, typer.Option("--hop", help="Hop between windows [s].")] = 0.25,
+        window: Annotated[float, typer.Option("--window", help="Window length in seconds.")] = 0.5,
+        hop: Annotated[float, typer.Option("--hop", help="Hop between windows in seconds.")] = 0.25,
         force: Annotated[bool, typer.Option("--force", help="Rebuild even if the dataset is up to date.")] = False,
         json_out: Annotated[bool, typer.Option("--json", help="Print the summary as one JSON document.")] = False,
     ) -> None:
