@@ -72,16 +72,17 @@ def bench_inference(preset: str, reps: int, *, image: int, context_dim: int = 38
     batch = _batch(cfg, 1, train=False)
     for _ in range(3):
         model.predict_chunk(batch)
-    times = []
+    times, cpu = [], []
     for _ in range(reps):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         model.predict_chunk(batch)
         times.append((time.perf_counter() - t0) * 1000)
+        cpu.append((time.process_time() - c0) * 1000)
     times.sort()
     return {"preset": preset, "image": [image, image], "n_parameters": _params(model),
             "n_decoder_layers": cfg.n_decoder_layers, "chunk_size": cfg.chunk_size,
-            "ms_median": round(statistics.median(times), 2), "ms_min": round(times[0], 2),
-            "ms_p90": round(times[int(0.9 * (len(times) - 1))], 2), "reps": reps}
+            "wall_ms_median": round(statistics.median(times), 2), "wall_ms_min": round(times[0], 2),
+            "cpu_ms_median": round(statistics.median(cpu), 2), "reps": reps}
 
 
 def bench_train_step(preset: str, steps: int, *, image: int, bf16: bool, batch_size: int = 32) -> dict:
@@ -99,15 +100,18 @@ def bench_train_step(preset: str, steps: int, *, image: int, bf16: bool, batch_s
         opt.step()
 
     step()  # warm-up
-    times = []
+    times, cpu = [], []
     for _ in range(steps):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         step()
         times.append(time.perf_counter() - t0)
-    med = statistics.median(times)
+        cpu.append(time.process_time() - c0)
+    med, cpu_med = statistics.median(times), statistics.median(cpu)
+    threads = torch.get_num_threads()
     return {"preset": preset, "image": [image, image], "batch_size": batch_size, "bf16": bf16,
-            "n_parameters": _params(model), "step_s_median": round(med, 3), "step_s_min": round(min(times), 3),
-            "samples_per_s": round(batch_size / med, 2), "steps": steps}
+            "n_parameters": _params(model), "wall_s_median": round(med, 3), "wall_s_min": round(min(times), 3),
+            "cpu_s_median": round(cpu_med, 3), "samples_per_s_wall": round(batch_size / med, 2),
+            "samples_per_s_cpu_bound": round(batch_size / (cpu_med / threads), 2), "steps": steps}
 
 
 def bench_train_loop(epochs: int) -> dict:
@@ -132,7 +136,7 @@ def main() -> None:
     p.add_argument("--threads", type=int, default=2)
     a = p.parse_args()
     torch.set_num_threads(a.threads)
-    reps, steps = (10, 2) if a.quick else (40, 4)
+    reps, steps = (10, 1) if a.quick else (30, 2)
     t0 = time.time()
     doc = {
         "benchmark": "policy",
@@ -142,7 +146,7 @@ def main() -> None:
             "default": bench_inference("default", reps, image=96),
             "default_128px": bench_inference("default", reps, image=128),
             "cpu": bench_inference("cpu", reps, image=96),
-            "lerobot_size": bench_inference("lerobot-size", max(3, reps // 4), image=128),
+            "lerobot_size": bench_inference("lerobot-size", max(3, reps // 3), image=128),
         },
         "training_step": {
             "lerobot_size_fp32": bench_train_step("lerobot-size", steps, image=128, bf16=False),
@@ -154,11 +158,19 @@ def main() -> None:
     }
     doc["machine"]["loadavg_end"] = list(os.getloadavg())
     ours = doc["training_step"]
+    inf = doc["inference"]["default"]
     doc["comparison"] = {
-        "chunk_ms_default_vs_goal_20": doc["inference"]["default"]["ms_median"],
-        "train_samples_per_s_lerobot_size_vs_lerobot": {
-            "fp32": [ours["lerobot_size_fp32"]["samples_per_s"], LEROBOT_REFERENCE["train_samples_per_s"]["fp32"]],
-            "bf16": [ours["lerobot_size_bf16"]["samples_per_s"], LEROBOT_REFERENCE["train_samples_per_s"]["bf16"]],
+        "note": ("wall figures depend on what else the shared 2-core machine runs (see loadavg); cpu figures "
+                 "(process CPU time, all threads) do not; *_cpu_bound = batch / (cpu_s / threads), the "
+                 "rate on an otherwise idle machine with perfect thread scaling (an upper bound)"),
+        "chunk_ms_default": {"wall_min": inf["wall_ms_min"], "wall_median": inf["wall_ms_median"],
+                             "cpu_median": inf["cpu_ms_median"], "goal": 20},
+        "train_samples_per_s_lerobot_size": {
+            "ours_fp32": {"wall": ours["lerobot_size_fp32"]["samples_per_s_wall"],
+                          "cpu_bound": ours["lerobot_size_fp32"]["samples_per_s_cpu_bound"]},
+            "ours_bf16": {"wall": ours["lerobot_size_bf16"]["samples_per_s_wall"],
+                          "cpu_bound": ours["lerobot_size_bf16"]["samples_per_s_cpu_bound"]},
+            "lerobot_reference": LEROBOT_REFERENCE["train_samples_per_s"],
         },
     }
     doc["time_s"] = round(time.time() - t0, 1)

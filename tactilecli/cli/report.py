@@ -22,7 +22,7 @@ class Format(str, Enum):
 
 @cli_command
 def report(
-    inputs: Annotated[list[Path], typer.Argument(metavar="INPUT...", help="Run folders, experiment folders or result files (JSON, embedding Parquet).", show_default=False)],
+    inputs: Annotated[list[Path], typer.Argument(metavar="INPUT", help="Run folders, experiment folders or result files (JSON, embedding Parquet).", show_default=False)],
     out: Annotated[Path, typer.Option("--out", "-o", help="Report folder (index.html or index.md, figures/, tables/).")],
     fmt: Annotated[Format, typer.Option("--format", help="html: self-contained page; md: Markdown for docs/.")] = Format.html,
     json_out: Annotated[bool, typer.Option("--json", help="Print what was written as one JSON document.")] = False,

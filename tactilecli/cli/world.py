@@ -47,15 +47,19 @@ def capture_cmd(
     console.print(f"capturing {spec.object_id if spec else '(no object)'} with --driver {driver}: "
                   f"{len(schedule)} procedures, {schedule.duration_s:.1f} s")
     with progress_bar("capture", schedule.duration_s, disable=as_json) as advance:
-        last = [0]
+        state = {"n": 0, "ep": "transit"}
 
         def observe(topic: str, t_ns: int, payload: object) -> None:
-            if topic == "/tactile/ep_event" and isinstance(payload, dict) and payload.get("kind") == "end":
-                advance(0, status=str(payload.get("ep")))
+            if topic == "/tactile/ep_event" and isinstance(payload, dict):
+                state["ep"] = str(payload["ep"]) if payload.get("kind") == "begin" else "transit"
+            elif topic == "/franka/ee_wrench":  # 100 Hz: advance the bar once per second of trial
+                state["n"] += 1
+                if state["n"] % 100 == 0:
+                    advance(1.0, status=state["ep"])
 
         path = capture_trial(spec, out, seed=seed, driver=driver, eps=eps, preset=preset,  # type: ignore[arg-type]
                              robot_host=robot, mic=mic, config=config, observers=(observe,))
-        advance(schedule.duration_s - last[0])
+        advance(max(schedule.duration_s - int(state["n"]) // 100, 0.0), status="done")
     result = {"path": str(path), "driver": driver, "object": spec.to_dict() if spec else None, "seed": seed,
               "eps": list(schedule.eps), "duration_s": round(schedule.duration_s, 3),
               "bytes": path.stat().st_size}

@@ -4,8 +4,9 @@ An input is one of
 
 - a representation or policy run folder ``RUN/`` (``metrics.json``, ``eval/``, ``decode/``,
   ``stream/``, ``embed/``, ``rollouts/``; any subset),
-- an experiment folder ``DIR/`` with ``experiment.json`` (its per-seed runs under
-  ``DIR/runs/<variant>/seed<k>/`` are read as runs of that variant),
+- an experiment folder ``DIR/`` with ``experiment.json``: a representation suite (its per-seed
+  runs under ``DIR/runs/<variant>/seed<k>/`` are read as runs of that variant) or a
+  ``policy-experiment`` (its summed counts are used, its runs are not read again),
 - one result file (``*.json`` with a known ``kind``, or an embedding ``*.parquet``).
 
 Nothing here computes a metric; it reads and checks shapes. A missing file is simply absent;
@@ -64,7 +65,12 @@ class Experiment:
 
     @property
     def suite(self) -> str:
-        return str(self.doc.get("suite") or self.path.name)
+        return str(self.doc.get("suite") or self.doc.get("task") or self.path.name)
+
+    @property
+    def is_policy(self) -> bool:
+        """A ``policy-experiment`` (counts per context) rather than a representation suite."""
+        return self.doc.get("kind") == "policy-experiment"
 
 
 @dataclass
@@ -169,7 +175,7 @@ def _runs_of_experiment(path: Path, suite: str) -> list[Run]:
 
 
 def _suite(doc: dict[str, Any], path: Path) -> str:
-    return str(doc.get("suite") or path.name)
+    return str(doc.get("suite") or doc.get("task") or path.name)
 
 
 def load_inputs(inputs: list[Path]) -> Inputs:
@@ -186,8 +192,9 @@ def load_inputs(inputs: list[Path]) -> Inputs:
             exp = path / "experiment.json"
             if exp.is_file():
                 doc = read_json(exp)
-                check(doc, exp, expect="experiment")
-                result.experiments.append(Experiment(path, doc, _runs_of_experiment(path, _suite(doc, path))))
+                kind = check(doc, exp, expect="experiment|policy-experiment")
+                runs = _runs_of_experiment(path, _suite(doc, path)) if kind == "experiment" else []
+                result.experiments.append(Experiment(path, doc, runs))
                 continue
             if not any((path / m).exists() for m in _RUN_MARKERS):
                 raise ConfigError(
@@ -204,8 +211,9 @@ def load_inputs(inputs: list[Path]) -> Inputs:
             continue
         doc = read_json(path)
         kind = check(doc, path)
-        if kind == "experiment":
-            result.experiments.append(Experiment(path.parent, doc, _runs_of_experiment(path.parent, _suite(doc, path.parent))))
+        if kind in ("experiment", "policy-experiment"):
+            runs = _runs_of_experiment(path.parent, _suite(doc, path.parent)) if kind == "experiment" else []
+            result.experiments.append(Experiment(path.parent, doc, runs))
             continue
         root = path.parent.parent if path.parent.name in (*_FOLDER_KIND, "embed") else path.parent
         run = loose.setdefault(root, Run(root, *_run_label(root)))

@@ -150,6 +150,36 @@ KINDS: dict[str, dict[str, Any]] = {
             },
         },
     },
+    "policy-experiment": {
+        "type": "object",
+        "required": ["kind", "task", "variants"],
+        "properties": {
+            "task": {"type": "string"},
+            "seeds": {"type": "array", "items": {"type": "integer"}},
+            "variants": {
+                "type": "array",
+                "minItems": 1,
+                "items": {
+                    "type": "object",
+                    "required": ["name", "context", "summary"],
+                    "properties": {
+                        "name": {"type": "string"},
+                        "label": {"type": "string"},
+                        "context": {"type": "string"},
+                        "vibro": {"type": "boolean"},
+                        "summary": {
+                            "type": "object",
+                            "additionalProperties": {
+                                "type": "object",
+                                "required": ["decision", "overall"],
+                                "properties": {"decision": _COUNTS, "overall": _COUNTS},
+                            },
+                        },
+                    },
+                },
+            },
+        },
+    },
     "policy-evaluation": {
         "type": "object",
         "required": ["kind", "task", "objects", "context", "decision", "overall"],
@@ -157,6 +187,7 @@ KINDS: dict[str, dict[str, Any]] = {
             "task": {"type": "string"},
             "objects": {"type": "string"},
             "context": {"type": "string"},
+            "vibro": {"type": "boolean"},
             "episodes": {"type": "integer", "minimum": 0},
             "decision": _COUNTS,
             "overall": _COUNTS,
@@ -187,7 +218,7 @@ def check(doc: Any, path: Path, *, expect: str | None = None) -> str:
         raise ConfigError(
             f"{path}: not a tactilecli result (field 'kind' is {kind!r}; expected one of {', '.join(sorted(KINDS))})"
         )
-    if expect is not None and kind != expect:
+    if expect is not None and kind not in expect.split("|"):
         raise ConfigError(f"{path}: field 'kind' is {kind!r}, expected {expect!r} for a file in this folder")
     validator = jsonschema.Draft202012Validator(KINDS[kind])
     error = jsonschema.exceptions.best_match(validator.iter_errors(doc))

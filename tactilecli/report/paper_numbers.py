@@ -112,8 +112,9 @@ def _pol(task: str, objects: str, rows: list[tuple[str, str, tuple[int, int], tu
     return [PaperPolicyRow(task, objects, ctx, label, s, o) for ctx, label, s, o in rows]
 
 
-#: Table ``policy-results-all``: task -> rows (seen, then unseen). Task keys follow the toolkit's
-#: task scenes (``rearrange``, ``rearrange3``, ``pour``, ``box``).
+#: Table ``policy-results-all``: task -> rows (seen, then unseen). Task keys are the toolkit's task
+#: scenes (``tactilecli.world.scenes.TASKS``): (a) ``rearrange``, (b) ``rearrange-coffee`` (the
+#: three-container subset), (c) ``pour``, (d) ``open-box`` (DeltaHand in the paper).
 POLICY_RESULTS: dict[str, tuple[PaperPolicyRow, ...]] = {
     "rearrange": tuple(
         _pol("rearrange", "seen", [
@@ -131,8 +132,8 @@ POLICY_RESULTS: dict[str, tuple[PaperPolicyRow, ...]] = {
             ("oracle", "Oracle w/ GT text context", (53, 54), (36, 54)),
         ])
     ),
-    "rearrange3": tuple(
-        _pol("rearrange3", "seen", [
+    "rearrange-coffee": tuple(
+        _pol("rearrange-coffee", "seen", [
             ("none", "Baseline w/o context", (28, 45), (25, 45)),
             ("nopos", "Baseline w/o obj pos", (34, 45), (32, 45)),
             ("tactile-vision", "Tactile context, vision only", (37, 45), (33, 45)),
@@ -154,8 +155,8 @@ POLICY_RESULTS: dict[str, tuple[PaperPolicyRow, ...]] = {
             ("text", "Text context, vision + tactile", (9, 10), (7, 10)),
         ])
     ),
-    "box": tuple(
-        _pol("box", "seen", [
+    "open-box": tuple(
+        _pol("open-box", "seen", [
             ("none", "Baseline w/o context", (12, 48), (12, 48)),
             ("text", "Text context, vision + tactile", (48, 48), (48, 48)),
         ])
@@ -207,14 +208,19 @@ _CONTEXT_ALIASES: dict[str, str] = {
     "tactile": "tactile", "embedding": "tactile", "rep": "tactile",
     "text": "text", "semantic": "text",
     "oracle": "oracle", "gt": "oracle", "oracle_text": "oracle",
-    "nopos": "nopos", "no_pos": "nopos",
+    "nopos": "nopos", "no_pos": "nopos", "no_position": "nopos",
     "tactile_vision": "tactile-vision", "text_vision": "text-vision",
 }
 
 
-def match_context(task: str, objects: str, context: str) -> PaperPolicyRow | None:
-    """The paper row for one of our policy evaluations (task, seen/unseen, context), if any."""
+def match_context(task: str, objects: str, context: str, vibro: bool | None = None) -> PaperPolicyRow | None:
+    """The paper row for one of our policy evaluations (task, seen/unseen, context), if any.
+
+    ``vibro=False`` (no online vibrotactile input) selects the paper's "vision only" rows.
+    """
     key = _CONTEXT_ALIASES.get(_norm(context))
+    if vibro is False and key in ("text", "tactile"):
+        key = f"{key}-vision"
     for row in POLICY_RESULTS.get(task, ()):
         if row.objects == objects and row.context == key:
             return row

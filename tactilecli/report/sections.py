@@ -78,7 +78,7 @@ def accuracy(inputs: Inputs, out: Path) -> Section:
     sec = Section("accuracy", "Per-axis property accuracy",
                   "Mean over seeds with ±1 sample standard deviation (error bars need two or more seeds). "
                   "Black diamonds and italic rows are the paper's real-robot numbers for the matching variant.")
-    for exp in inputs.experiments:
+    for exp in (e for e in inputs.experiments if not e.is_policy):
         variants = [(v.get("label") or v["name"], variant_stats(v)) for v in exp.doc["variants"]]
         refs = [match_variant(v["name"]) or match_variant(v.get("label") or "") for v in exp.doc["variants"]]
         suite = exp.suite
@@ -124,7 +124,7 @@ def accuracy(inputs: Inputs, out: Path) -> Section:
                                  "(or the matching ablation row)."))
         sec.tables.append(table)
     if not sec.figures:
-        raise Omitted("no experiment.json and no RUN/eval/<split>.json among the inputs")
+        raise Omitted("no representation experiment.json and no RUN/eval/<split>.json among the inputs")
     return sec
 
 
@@ -275,16 +275,16 @@ def vocab(inputs: Inputs, out: Path) -> Section:
                     docs = [r.evals[split] for r in runs if split in r.evals]
                 else:
                     docs = [r.decodes[(v, split)] for r in runs if (v, split) in r.decodes]
-                if docs:
-                    stats[split] = pool_accuracies(docs)["mean"] if "mean" in pool_accuracies(docs) else None
-            stats = {k: s for k, s in stats.items() if s is not None}
+                pooled = pool_accuracies(docs) if docs else {}
+                if "mean" in pooled:
+                    stats[split] = pooled["mean"]
             rows.append((v, stats))
             p = VOCAB_ACCURACY.get(v)
             table.add(f"{label} / {v}" + (" (from RUN/eval)" if v == "training" and fallback else ""),
                       *(fmt_mean_std(stats[s][0], stats[s][1]) if s in stats else "–" for s in ("seen", "unseen")),
                       *(f"{x:.2f}" for x in p) if p else ("–", "–"))
         rows_all.append((label, rows))
-    for exp in inputs.experiments:  # the `vocab` suite: one variant per vocabulary, pooled over seeds
+    for exp in (e for e in inputs.experiments if not e.is_policy):  # the `vocab` suite: one variant per vocabulary, pooled over seeds
         rows = []
         for v in exp.doc["variants"]:
             if not v.get("vocab"):
@@ -298,7 +298,7 @@ def vocab(inputs: Inputs, out: Path) -> Section:
         if rows:
             rows_all.append((f"experiment {exp.suite}", rows))
     if not rows_all:
-        raise Omitted("no RUN/decode/<vocab>-<split>.json among the inputs")
+        raise Omitted("no RUN/decode/<vocab>-<split>.json and no `vocab` experiment among the inputs")
     for label, rows in rows_all:
         png = fig.vocab_bars(rows, out / "figures" / f"vocab-{_slug(label)}.png", paper=VOCAB_ACCURACY)
         sec.figures.append((png, f"{label}: accuracy per decoding vocabulary; diamonds: {PAPER_LABEL}."))
@@ -309,29 +309,45 @@ def vocab(inputs: Inputs, out: Path) -> Section:
 _POLICY_HEAD = ("Method", "Strategy count", "Strategy rate", "Overall count", "Overall rate")
 
 
+def _policy_rows(table: Table, label: str, task: str, objects: str, context: str, vibro: bool | None,
+                 dec: dict, ov: dict) -> None:
+    table.add(label, fmt_count(dec["success"], dec["total"]), fmt_rate(dec["success"], dec["total"]),
+              fmt_count(ov["success"], ov["total"]), fmt_rate(ov["success"], ov["total"]))
+    ref = match_context(task, objects, context, vibro)
+    if ref is not None:
+        table.add(f"{ref.label}, {PAPER_LABEL}", fmt_count(*ref.strategy), fmt_rate(*ref.strategy),
+                  fmt_count(*ref.overall), fmt_rate(*ref.overall), paper=True)
+
+
 def policy(inputs: Inputs, out: Path) -> Section:
     docs = [(r, d) for r in inputs.all_runs() for d in r.rollouts]
-    if not docs:
-        raise Omitted("no RUN/rollouts/<task>-<objects>.json among the inputs")
+    exps = [e for e in inputs.experiments if e.is_policy]
+    if not docs and not exps:
+        raise Omitted("no RUN/rollouts/<task>-<objects>.json and no policy experiment among the inputs")
     sec = Section("policy", "Policy results",
                   "Decision (strategy) and overall task success, seen and unseen objects, in the layout of the "
                   f"paper's table policy-results-all; italic rows are {PAPER_LABEL} for the same context.")
-    tasks = sorted({d["task"] for _, d in docs})
+    tasks = sorted({d["task"] for _, d in docs} | {e.doc["task"] for e in exps})
     for task in tasks:
         table = Table(f"policy-{_slug(task)}", f"Policy results: {task}", _POLICY_HEAD)
         strat = Table(f"policy-{_slug(task)}-per-strategy", f"Policy results per strategy: {task}",
                       ("Run / context / objects / strategy", "Decision", "Rate", "Overall", "Rate"))
-        for objects in sorted({d["objects"] for _, d in docs if d["task"] == task}, key=lambda o: (o != "seen", o)):
+        task_exps = [e for e in exps if e.doc["task"] == task]
+        objects_all = {d["objects"] for _, d in docs if d["task"] == task}
+        objects_all |= {o for e in task_exps for v in e.doc["variants"] for o in v["summary"]}
+        for objects in sorted(objects_all, key=lambda o: (o != "seen", o)):
             table.heading(f"{objects.capitalize()} objects")
+            for exp in task_exps:
+                n = len(exp.doc.get("seeds") or [])
+                for v in exp.doc["variants"]:
+                    s = v["summary"].get(objects)
+                    if s:
+                        _policy_rows(table, f"{v.get('label') or v['name']} (experiment, {n} seeds)", task, objects,
+                                     v["context"], v.get("vibro"), s["decision"], s["overall"])
             for run, d in [(r, d) for r, d in docs if d["task"] == task and d["objects"] == objects]:
-                dec, ov = d["decision"], d["overall"]
-                table.add(f"{d['context']} context ({run.label})", fmt_count(dec["success"], dec["total"]),
-                          fmt_rate(dec["success"], dec["total"]), fmt_count(ov["success"], ov["total"]),
-                          fmt_rate(ov["success"], ov["total"]))
-                ref = match_context(task, objects, d["context"])
-                if ref is not None:
-                    table.add(f"{ref.label}, {PAPER_LABEL}", fmt_count(*ref.strategy), fmt_rate(*ref.strategy),
-                              fmt_count(*ref.overall), fmt_rate(*ref.overall), paper=True)
+                vision = "" if d.get("vibro", True) else ", vision only"
+                _policy_rows(table, f"{d['context']} context{vision} ({run.label})", task, objects, d["context"],
+                             d.get("vibro"), d["decision"], d["overall"])
                 for name, s in sorted((d.get("per_strategy") or {}).items()):
                     sd, so = s.get("decision"), s.get("overall")
                     strat.add(f"{run.label} / {d['context']} / {objects} / {name}",

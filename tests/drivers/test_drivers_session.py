@@ -56,6 +56,7 @@ def test_capture_writes_a_complete_trial(tmp_path: Path) -> None:
     assert weight == pytest.approx(obj.total_mass_kg * 9.81, abs=1.5)
 
 
+@pytest.mark.slow
 def test_same_seed_same_bytes_other_seed_other_bytes(tmp_path: Path) -> None:
     obj = parse_spec(OBJ)
     a = capture_trial(obj, tmp_path / "a.mcap", seed=11, eps="shake,slide", preset="small")

@@ -24,6 +24,7 @@ def _tiny_sets(epochs: int = 1) -> list[str]:
     return args
 
 
+@pytest.mark.slow
 def test_train_policy_json(tmp_path: Path, demoset: Path) -> None:
     out = tmp_path / "run"
     res = runner.invoke(app, ["train-policy", str(demoset), "--context", "none", "--out", str(out), "--no-vibro",

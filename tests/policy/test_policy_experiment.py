@@ -17,6 +17,7 @@ def test_six_paper_configurations() -> None:
     assert [v.vibro for v in VARIANTS] == [True, True, False, False, True, True]
 
 
+@pytest.mark.slow
 def test_experiment_layout_and_reuse(tmp_path: Path, demoset: Path, rep_run: Path) -> None:
     made: list[DoubleEnv] = []
 

@@ -86,6 +86,7 @@ def test_padded_actions_do_not_enter_the_loss() -> None:
     assert torch.allclose(model(a)[0], model(b)[0])
 
 
+@pytest.mark.slow
 def test_training_steps_fit_a_batch() -> None:
     torch.manual_seed(0)
     cfg = ACTConfig(**SMALL, context_dim=4)

@@ -89,6 +89,7 @@ def test_chunking_and_temporal_ensembling(oracle_run: Path) -> None:
         ens.reset(np.zeros(3, np.float32), np.zeros(3, np.float32))
 
 
+@pytest.mark.slow
 def test_text_context_explores_with_favoured_eps_only(tmp_path: Path, demoset: Path, rep_run: Path,
                                                       monkeypatch: pytest.MonkeyPatch) -> None:
     run = tmp_path / "text"

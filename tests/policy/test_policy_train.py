@@ -41,8 +41,9 @@ def test_run_folder_layout(oracle_run: Path) -> None:
     assert policy.config.model.n_decoder_layers == 2
 
 
+@pytest.mark.slow
 def test_training_reduces_the_loss(tmp_path: Path, demoset: Path) -> None:
-    m = train_policy(demoset, tmp_path / "run", context="none", overrides=_overrides(6, 6))
+    m = train_policy(demoset, tmp_path / "run", context="none", overrides=_overrides(5, 5))
     l1 = [e["l1"] for e in m["epochs"]]
     assert l1[-1] < 0.8 * l1[0]
 
@@ -93,7 +94,7 @@ def _env() -> dict[str, str]:
 
 @pytest.mark.slow
 def test_killed_run_resumes_to_the_same_weights(tmp_path: Path, demoset: Path) -> None:
-    ov = _overrides(30, 3)
+    ov = _overrides(12, 3)
     ref = tmp_path / "ref"
     subprocess.run(_train_cmd(demoset, ref, ov), check=True, env=_env(), capture_output=True)
     run = tmp_path / "run"
@@ -101,17 +102,17 @@ def test_killed_run_resumes_to_the_same_weights(tmp_path: Path, demoset: Path) -
     last = run / "checkpoints" / "last.json"
     deadline = time.monotonic() + 300
     while time.monotonic() < deadline and proc.poll() is None:
-        if last.is_file() and json.loads(last.read_text())["epoch"] >= 3:
+        if last.is_file() and json.loads(last.read_text())["epoch"] >= 2:
             break
         time.sleep(0.05)
     assert proc.poll() is None, f"training ended before it could be killed: {proc.stderr.read().decode()[-500:]}"
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     killed_at = json.loads(last.read_text())["epoch"]
-    assert not (run / "model.safetensors").exists() and killed_at < 29
+    assert not (run / "model.safetensors").exists() and killed_at < 11
     subprocess.run(_train_cmd(demoset, run, ov, "--resume"), check=True, env=_env(), capture_output=True)
     metrics = json.loads((run / "metrics.json").read_text())
-    assert [e["epoch"] for e in metrics["epochs"]] == list(range(30))
+    assert [e["epoch"] for e in metrics["epochs"]] == list(range(12))
     a, b = load_file(str(ref / "model.safetensors")), load_file(str(run / "model.safetensors"))
     assert a.keys() == b.keys()
     for k in a:

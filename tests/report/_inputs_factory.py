@@ -149,3 +149,19 @@ def write_experiment(root: Path, *, suite: str = "modality", variants: tuple[str
     write_json(root / "experiment.json", {"kind": "experiment", "suite": suite, "seeds": list(seeds), "variants": docs})
     (root / "table.md").write_text("| variant |\n|---|\n")
     return root
+
+
+def write_policy_experiment(root: Path, *, task: str = "rearrange-coffee", seeds: tuple[int, ...] = (0, 1)) -> Path:
+    """``DIR/experiment.json`` of kind ``policy-experiment`` (counts summed over seeds)."""
+    variants = []
+    for name, label, ctx, vibro, rate in (("none", "Baseline w/o context", "none", True, 0.5),
+                                          ("text-vision", "Text context, vision only", "text", False, 0.8),
+                                          ("text-vision-tactile", "Text context, vision + tactile", "text", True, 0.9)):
+        total = 15 * len(seeds)
+        succ = int(round(total * rate))
+        summary = {"seen": {"decision": {"success": succ, "total": total, "rate": succ / total},
+                            "overall": {"success": succ - 2, "total": total, "rate": (succ - 2) / total}}}
+        variants.append({"name": name, "label": label, "context": ctx, "vibro": vibro, "per_seed": {}, "summary": summary})
+    write_json(root / "experiment.json", {"kind": "policy-experiment", "task": task, "seeds": list(seeds),
+                                          "preset": "cpu", "episodes": 5, "variants": variants})
+    return root

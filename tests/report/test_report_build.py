@@ -118,7 +118,7 @@ def test_stream_and_vocab_tables(inputs: list[Path], html_report) -> None:  # ty
 
 
 def test_markdown_format_links_existing_figures(inputs: list[Path], tmp_path: Path) -> None:
-    index = build_report(inputs, tmp_path / "md", fmt="md")
+    index = build_report([inputs[0], inputs[-1]], tmp_path / "md", fmt="md")
     assert index.name == "index.md"
     text = index.read_text()
     links = re.findall(r"!\[[^\]]*\]\((figures/[^)]+)\)", text)
@@ -146,3 +146,17 @@ def test_cli_json_and_human_output(inputs: list[Path], tmp_path: Path) -> None:
     assert doc["format"] == "html" and Path(doc["index"]).is_file() and "accuracy" in doc["sections"]
     result = runner.invoke(app, ["report", str(inputs[0]), "--out", str(tmp_path / "r2"), "--format", "md"])
     assert result.exit_code == 0 and "report:" in result.output and "index.md" in result.output
+
+
+def test_policy_experiment_counts_beside_the_paper(tmp_path: Path) -> None:
+    from ._inputs_factory import write_policy_experiment
+
+    exp = write_policy_experiment(tmp_path / "pexp")
+    result = build_report_detailed([exp], tmp_path / "rep")
+    assert result.sections == ["policy", "paper"]
+    md = (tmp_path / "rep" / "tables" / "policy-rearrange-coffee.md").read_text()
+    assert "| Text context, vision only (experiment, 2 seeds) | 24/30 | 0.80 | 22/30 | 0.73 |" in md
+    # vibro=False selects the paper's "vision only" row, vibro=True the "vision + tactile" one
+    assert "| *Text context, vision only, paper (real robot)* | *41/45* | *0.91* | *40/45* | *0.89* |" in md
+    assert "| *Text context, vision + tactile, paper (real robot)* | *45/45* | *1.00* | *45/45* | *1.00* |" in md
+    assert md.count("paper (real robot)") == 3

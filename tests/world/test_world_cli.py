@@ -74,6 +74,7 @@ def test_catalogue_json() -> None:
     assert r.exit_code == 0 and "jar-01" in r.output
 
 
+@pytest.mark.slow
 def test_benchmark_layout_and_resume(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     full = plan_trials("small")
     subset = [next(p for p in full if p.split == s) for s in ("train", "seen", "unseen")]

@@ -134,8 +134,9 @@ def _box(world: ET.Element, equality: ET.Element, index: int, spec: SceneObjectS
     ET.SubElement(tray, "geom", name=f"{name}_tray_floor", type="box", size=_f((inner[0], inner[1], t / 2)),
                   pos=_f((0, 0, -inner[2] + t / 2)), mass=f"{0.05 + spec.content_mass_kg:.6g}",
                   rgba="0.85 0.8 0.7 1", contype="0", conaffinity="0")
-    ET.SubElement(tray, "geom", name=f"{name}_tray_front", type="box", size=_f((t / 2, hy, hz)),
-                  pos=_f((-hx - t / 2, 0, 0)), mass="0.01", rgba=rgba, contype="1", conaffinity="1")
+    # The front panel clears the table by 8 mm (it must not drag on it when the tray slides).
+    ET.SubElement(tray, "geom", name=f"{name}_tray_front", type="box", size=_f((t / 2, hy, hz - 0.004)),
+                  pos=_f((-hx - t / 2, 0, 0.004)), mass="0.01", rgba=rgba, contype="1", conaffinity="1")
     ET.SubElement(tray, "geom", name=f"{name}_knob", type="cylinder", size="0.011 0.018",
                   pos=_f((-hx - 0.022, 0, hz - 0.004)), mass="0.005", rgba="0.2 0.2 0.2 1",
                   friction="1 0.01 0.001", condim="4", contype="1", conaffinity="1")

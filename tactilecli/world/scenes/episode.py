@@ -54,7 +54,7 @@ def expert_plan(expert: Expert, task: str, i: int, strategy: str) -> Iterator[np
         if strategy == "side_pour_recycle":
             yield from expert.pick(i, "side")
             yield from expert.pour(i)
-            yield from expert.place(i, "side", "recycle")
+            yield from expert.place(i, "side", "recycle", upright=True)
         else:
             yield from expert.pick(i, "top")
             yield from expert.place(i, "top", "recycle")

@@ -172,6 +172,21 @@ class Expert:
             self.q = q0 + s * (q1 - q0)
             yield self._action()
 
+    def carry(self, pos: np.ndarray, rot: np.ndarray, *, duration_s: float | None = None) -> Iterator[np.ndarray]:
+        """A move that tracks the TCP pose at every step (per-step IK): what a held container's
+        orientation must follow (a joint-space move may tilt it on the way)."""
+        p0, r0 = self._fk(self.q)
+        if duration_s is None:
+            duration_s = max(0.8, float(np.linalg.norm(pos - p0)) / self.cfg.speed_m_s)
+        n = max(1, int(round(duration_s * CONTROL_HZ)))
+        for k in range(1, n + 1):
+            s = k / n
+            s = 10 * s**3 - 15 * s**4 + 6 * s**5
+            self.q, err = self.sim.solve_ik(p0 + s * (pos - p0), _slerp(r0, rot, s), self.q, scratch=self._scratch,
+                                            iters=60, rest=self.q)
+            self.ik_error_m = max(self.ik_error_m, err)
+            yield self._action()
+
     def move_to_q(self, q1: np.ndarray, *, duration_s: float | None = None) -> Iterator[np.ndarray]:
         """Minimum-jerk joint-space move to ``q1`` (7,) rad."""
         q0 = self.q.copy()
@@ -295,7 +310,7 @@ class Expert:
             room = min(room, float(np.min(np.hypot(dx, dy))))
         return room
 
-    def place(self, i: int, grasp: str, place: str) -> Iterator[np.ndarray]:
+    def place(self, i: int, grasp: str, place: str, *, upright: bool = False) -> Iterator[np.ndarray]:
         """Carry the held object ``i`` over ``place`` (a slot or ``recycle``), lower, release, retreat."""
         cfg, spec = self.cfg, self.sim.specs[i]
         region = PLACES[place]
@@ -318,11 +333,16 @@ class Expert:
         high = np.array([cx, cy, max(cfg.lift_z_m, goal[2] + 0.1)])
         # Solve the low goal first (all seeds), carry that posture up to the point above it and
         # go there in joint space at carry height; then straight down in the same family.
-        q_goal = self.solve(goal, rot)
-        q_high, _ = self.sim.solve_ik(high, rot, q_goal, scratch=self._scratch, iters=150, rest=q_goal)
-        yield from self.move_to_q(q_high, duration_s=max(1.0, float(np.linalg.norm(high - tcp)) / cfg.speed_m_s,
-                                                         float(np.max(np.abs(q_high - self.q))) / 1.2))
-        yield from self.move_to_q(q_goal, duration_s=1.2)
+        if upright:
+            # A container that still holds liquid stays upright all the way (per-step IK).
+            yield from self.carry(high, rot)
+            yield from self.carry(goal, rot, duration_s=1.2)
+        else:
+            q_goal = self.solve(goal, rot)
+            q_high, _ = self.sim.solve_ik(high, rot, q_goal, scratch=self._scratch, iters=150, rest=q_goal)
+            yield from self.move_to_q(q_high, duration_s=max(1.0, float(np.linalg.norm(high - tcp)) / cfg.speed_m_s,
+                                                             float(np.max(np.abs(q_high - self.q))) / 1.2))
+            yield from self.move_to_q(q_goal, duration_s=1.2)
         yield from self.idle(4)  # let the swing of the carry die out before letting go
         yield from self.grip(min(MAX_WIDTH, 2 * spec.radius_m + cfg.open_margin_m))
         # Straight up: the open fingers slide past the object's top (retreating backwards
@@ -342,14 +362,14 @@ class Expert:
         axis_tilted = tilted[:, 0]
         centre = np.array([cx, cy, SINK.wall_z + 0.22])
         tcp_goal = centre - np.array([axis_tilted[0], axis_tilted[1], 0.0]) * reach
-        yield from self.move_joint(tcp_goal, rot)
-        yield from self.move_joint(tcp_goal, tilted, duration_s=1.5)
+        yield from self.carry(tcp_goal, rot)
+        yield from self.carry(tcp_goal, tilted, duration_s=1.5)
         waited = 0
         limit = int(cfg.pour_max_s * CONTROL_HZ)
         while self.sim.content_left[i] > 0.01 * max(spec.content_mass_kg, 1e-9) and waited < limit:
             waited += 1
             yield self._action()
-        yield from self.move_joint(tcp_goal, rot, duration_s=1.2)
+        yield from self.carry(tcp_goal, rot, duration_s=1.2)
 
     def open_box(self, i: int) -> Iterator[np.ndarray]:
         """Grasp the knob of box ``i`` from the top and pull the tray out towards the robot."""

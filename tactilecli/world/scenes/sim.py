@@ -41,7 +41,7 @@ CONTROL_HZ = 15
 MAX_WIDTH = 0.08
 K_GRIP = 2500.0       # N per m the command closes past the object's width
 F_GRIP_MAX = 40.0     # N, squeeze force limit
-N_SOFT_TOP = 2.5      # N, what a top grasp on a filled deformable shell can press before it collapses
+N_SOFT_TOP = 0.5      # N, what a top grasp on a filled deformable shell can press before it collapses
 POUR_TAU_S = 0.35     # s, time constant of the outflow
 FILL_HEIGHT = {"empty": 0.0, "half": 0.5, "full": 0.9}
 
@@ -164,6 +164,7 @@ class SceneSim:
         self._slip_count = 0
         self._blocked: set[int] = set()
         self.unstable = False
+        self.update_mass = False  # live mass changes upset the weld (constraint scaling is set at compile time)
         self.t_s = 0.0
         self._renderer: mujoco.Renderer | None = None
         self.reset_arm(HOME_Q, MAX_WIDTH)
@@ -398,11 +399,11 @@ class SceneSim:
             if spec.shape == "box":
                 continue
             if self.content_left[i] <= 0 or spec.content not in ("liquid", "granular"):
-                if self.tilt(i) > np.radians(60) and self.grasp.index == i and self._spout_over_sink(i):
+                if self.tilt(i) > np.radians(45) and self.grasp.index == i and self._spout_over_sink(i):
                     self.pour_attempted[i] = True
                 continue
             theta = self.tilt(i)
-            if theta > np.radians(60) and self.grasp.index == i and self._spout_over_sink(i):
+            if theta > np.radians(45) and self.grasp.index == i and self._spout_over_sink(i):
                 self.pour_attempted[i] = True
             if spec.content == "granular":
                 theta = max(0.0, theta - np.radians(25))  # angle of repose holds grains back
@@ -417,11 +418,12 @@ class SceneSim:
                 self.poured_kg[i] += out
             else:
                 self.spilled_kg[i] += out
-            b = self.bodies[i]
-            new_mass = spec.empty_mass_kg + self.content_left[i]
-            scale = new_mass / max(self._base_mass[b], 1e-9)
-            m.body_mass[b] = new_mass
-            m.body_inertia[b] = self._base_inertia[b] * scale
+            if self.update_mass:
+                b = self.bodies[i]
+                new_mass = spec.empty_mass_kg + self.content_left[i]
+                scale = new_mass / max(self._base_mass[b], 1e-9)
+                m.body_mass[b] = new_mass
+                m.body_inertia[b] = self._base_inertia[b] * scale
 
     def _spout_over_sink(self, i: int) -> bool:
         pos, rot = self.object_pose(i)

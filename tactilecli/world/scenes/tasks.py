@@ -329,7 +329,7 @@ def _pour_object(sim: SceneSim, i: int, initial_xyz: np.ndarray) -> dict[str, ob
     events = _events_for(sim, i)
     grasps = [e for e in events if e["event"] == "grasp"]
     grasp_kind = str(grasps[0]["kind"]) if grasps else "none"
-    # Did the policy pour? Tilted past 60 degrees over the sink while held (content or not).
+    # Did the policy pour? Tilted past 45 degrees over the sink while held (content or not).
     poured = bool(sim.pour_attempted[i])
     pos, _ = sim.object_pose(i)
     final_region = region_of(pos[:2])

@@ -1,0 +1,149 @@
+"""Success checkers on scripted good and bad episodes: bad ones fail for the right reason.
+
+Single-object scenes (``reset(placements=...)``) keep each episode to a few hundred physics
+steps; rendering and audio are off (they do not affect the physics).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tactilecli.world.scenes.env import make_env
+from tactilecli.world.scenes.episode import run_expert
+from tactilecli.world.scenes.expert import Expert, ExpertConfig
+from tactilecli.world.scenes.tasks import check_episode
+
+from .conftest import pick, placed
+
+
+def _run(task: str, placements, strategies=None, config: ExpertConfig | None = None, seed: int = 0):
+    env = make_env(task, objects="seen", seed=seed, render=False, audio=False)
+    env.reset(placements=placements)
+    if config is not None:
+        original = Expert.__init__
+
+        def patched(self, sim, cfg=None):  # the expert with other settings (a careless operator)
+            original(self, sim, config)
+
+        Expert.__init__ = patched  # type: ignore[method-assign]
+        try:
+            run_expert(env, strategies=strategies)
+        finally:
+            Expert.__init__ = original  # type: ignore[method-assign]
+    else:
+        run_expert(env, strategies=strategies)
+    return env, env.result()
+
+
+def test_rearrange_good_top_grasp_into_its_slot(rigid_liquid) -> None:
+    env, res = _run("rearrange", [placed(rigid_liquid)])
+    assert res.decision_success and res.overall_success, res.per_object
+    obj = res.per_object[0]
+    assert obj["expected_strategy"] == obj["executed_strategy"] == "top_liquid"
+    pos, _ = env.sim.object_pose(0)
+    assert env.sim.tilt(0) < 0.3 and pos[2] > 0.06  # standing on the raised slot floor
+
+
+def test_rearrange_good_side_grasp_of_deformable_filled(deformable_filled) -> None:
+    _, res = _run("rearrange", [placed(deformable_filled, xy=(0.55, 0.0))])
+    assert res.overall_success, res.per_object
+    assert res.per_object[0]["executed_strategy"].startswith("side_")
+
+
+def test_rearrange_top_grasp_on_deformable_filled_slips(deformable_filled) -> None:
+    place = deformable_filled.content
+    env, res = _run("rearrange", [placed(deformable_filled, xy=(0.55, 0.0))], strategies=[f"top_{place}"])
+    obj = res.per_object[0]
+    assert not res.decision_success and not res.overall_success
+    assert obj["reason"] == "wrong grasp: top, expected side"
+    events = [e["event"] for e in env.sim.grasp.history]
+    assert "slipped" in events  # the physical consequence: the collapsing shell lets go
+    assert env.sim.object_pose(0)[0][2] < 0.1  # it never left the table
+
+
+def test_rearrange_wrong_place_is_a_decision_failure(rigid_liquid) -> None:
+    _, res = _run("rearrange", [placed(rigid_liquid)], strategies=["top_granular"])
+    obj = res.per_object[0]
+    assert not res.decision_success
+    assert obj["executed_strategy"] == "top_granular"
+    assert obj["reason"] == "wrong place: released over granular, expected liquid"
+
+
+def test_rearrange_weak_grip_drops_heavy_object_in_transport() -> None:
+    from tactilecli.world.scenes._spec import FRICTION
+    from tactilecli.world.scenes.sim import K_GRIP
+    from tactilecli.world.scenes.tasks import object_pool
+
+    heavy = max((s for s in object_pool("rearrange", "seen") if s.rigidity == "rigid"), key=lambda s: s.mass_kg)
+    # A squeeze whose friction capacity is 85% of the object's weight: it cannot even lift it.
+    squeeze = 0.85 * heavy.mass_kg * 9.81 / (2 * FRICTION[heavy.material]) / K_GRIP
+    assert squeeze > 0.002  # still closes past the object's width, so the grasp is made
+    _, res = _run("rearrange", [placed(heavy)], config=ExpertConfig(squeeze_m=squeeze))
+    obj = res.per_object[0]
+    assert res.decision_success and not res.overall_success  # right decision, failed execution
+    assert obj["reason"].startswith("slipped from a top grasp"), obj["reason"]
+
+
+def test_rearrange_untouched_object_is_not_grasped(rigid_liquid) -> None:
+    env = make_env("rearrange", objects="seen", seed=0, render=False, audio=False)
+    env.reset(placements=[placed(rigid_liquid)])
+    for _ in range(5):
+        env.step(env.sim.target)
+    res = env.result()
+    assert not res.overall_success and res.per_object[0]["reason"] == "never grasped"
+
+
+def test_pour_good_filled_and_empty() -> None:
+    filled = pick("pour", "seen", content="liquid")
+    env, res = _run("pour", [placed(filled, xy=(0.5, 0.05))])
+    assert res.overall_success, res.per_object
+    assert env.sim.content_left[0] < 0.05 * filled.content_mass_kg
+    assert env.sim.poured_kg[0] > 0.8 * filled.content_mass_kg  # into the sink, not on the table
+    empty = pick("pour", "seen", content="empty")
+    _, res = _run("pour", [placed(empty, xy=(0.5, 0.05))])
+    assert res.overall_success and res.per_object[0]["executed_strategy"] == "top_recycle", res.per_object
+
+
+def test_pour_that_stops_short() -> None:
+    filled = pick("pour", "seen", content="liquid")
+    env, res = _run("pour", [placed(filled, xy=(0.5, 0.05))], config=ExpertConfig(pour_angle_rad=1.0, pour_max_s=0.5))
+    obj = res.per_object[0]
+    assert obj["executed_strategy"] == "side_pour_recycle" and res.decision_success  # it did try to pour
+    assert not res.overall_success
+    assert obj["reason"].startswith("pour stopped short"), obj["reason"]
+    assert env.sim.content_left[0] > 0.5 * filled.content_mass_kg
+
+
+def test_pour_empty_strategy_on_filled_container_is_wrong() -> None:
+    filled = pick("pour", "seen", content="liquid")
+    _, res = _run("pour", [placed(filled, xy=(0.5, 0.05))], strategies=["top_recycle"])
+    assert not res.decision_success
+    assert res.per_object[0]["reason"] == "wrong strategy: top_recycle, expected side_pour_recycle"
+
+
+def test_open_box_good_and_wrong_box() -> None:
+    rng = np.random.default_rng(3)
+    from tactilecli.world.scenes.tasks import sample_objects
+
+    boxes = sample_objects("open-box", "seen", rng)
+    heavy = next(i for i, (s, _, _) in enumerate(boxes) if s.content != "empty")
+    env, res = _run("open-box", boxes)
+    assert res.decision_success and res.overall_success, res.per_object
+    assert env.sim.tray_opening(heavy) > 0.06
+    wrong = ["skip"] * 4
+    wrong[(heavy + 1) % 4] = "open"
+    env, res = _run("open-box", boxes, strategies=wrong)
+    assert not res.decision_success and not res.overall_success
+    reasons = {p["expected_strategy"]: p["reason"] for p in res.per_object if not p["success"]}
+    assert reasons["open"] == "wrong decision: skip, expected open"
+    assert reasons["skip"] == "wrong decision: open, expected skip"
+    assert env.sim.tray_opening(heavy) < 0.01
+
+
+def test_checker_reports_a_diverged_simulation(rigid_liquid) -> None:
+    env = make_env("rearrange", objects="seen", seed=0, render=False, audio=False)
+    env.reset(placements=[placed(rigid_liquid)])
+    env.sim.unstable = True
+    res = check_episode("rearrange", env.sim, env.initial)
+    assert not res.overall_success and "diverged" in res.per_object[0]["reason"]
