@@ -27,6 +27,11 @@ def capture_cmd(
     mic: Annotated[str | None, typer.Option("--mic", help="Microphone device SPEC (franky).")] = None,
     driver_config: Annotated[Path | None, typer.Option("--driver-config", exists=True, dir_okay=False,
                                                        help="Driver configuration (JSON/YAML).")] = None,
+    decode: Annotated[Path | None, typer.Option("--decode", exists=True, file_okay=False,
+                                                help="Representation run (train-rep --out): print the "
+                                                     "property estimate live as windows arrive.")] = None,
+    decode_every: Annotated[float, typer.Option("--decode-every", help="Seconds of recording between "
+                                                "live estimates.")] = 5.0,
     as_json: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
 ) -> None:
     """Run one exploration (the six EPs with transits) and write it as an MCAP recording."""
@@ -41,7 +46,15 @@ def capture_cmd(
         raise ConfigError(f"--out {out}: expected a .mcap file name")
     if not out.parent.exists():
         raise ConfigError(f"--out {out}: folder {out.parent} does not exist")
+    if obj is None and driver == "sim":
+        raise ConfigError("--object: required with --driver sim (a catalogue name such as jar-01, or a SPEC; "
+                          "see `tactilecli world catalogue`)")
     spec = parse_spec(obj) if obj is not None else None
+    decoder = None
+    if decode is not None:
+        from tactilecli.evaluate.live import LiveDecoder
+
+        decoder = LiveDecoder(decode, every_s=decode_every, emit=lambda line: console.print(line, markup=False))
     config = load_driver_config(driver_config)
     schedule = make_schedule(seed, eps=eps, options=preset)
     console.print(f"capturing {spec.object_id if spec else '(no object)'} with --driver {driver}: "
@@ -58,11 +71,17 @@ def capture_cmd(
                     advance(1.0, status=state["ep"])
 
         path = capture_trial(spec, out, seed=seed, driver=driver, eps=eps, preset=preset,  # type: ignore[arg-type]
-                             robot_host=robot, mic=mic, config=config, observers=(observe,))
+                             robot_host=robot, mic=mic, config=config,
+                             observers=(observe,) if decoder is None else (observe, decoder))
         advance(max(schedule.duration_s - int(state["n"]) // 100, 0.0), status="done")
     result = {"path": str(path), "driver": driver, "object": spec.to_dict() if spec else None, "seed": seed,
               "eps": list(schedule.eps), "duration_s": round(schedule.duration_s, 3),
               "bytes": path.stat().st_size}
+    if decoder is not None:
+        import dataclasses
+
+        decoder.finish()
+        result["live_estimates"] = [dataclasses.asdict(e) for e in decoder.estimates]
     if as_json:
         emit_json(result)
     else:

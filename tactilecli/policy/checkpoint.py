@@ -91,7 +91,7 @@ def load_checkpoint(run: Path, model: torch.nn.Module, optim: torch.optim.Optimi
         tensors = load_file(str(ck / "last.safetensors"))
     except FileNotFoundError as exc:
         raise ModelError(f"{ck}: no checkpoint to resume ({exc.filename} missing)") from exc
-    except (json.JSONDecodeError, OSError, Exception) as exc:  # safetensors raises SafetensorError
+    except Exception as exc:  # JSON, OS and safetensors errors alike
         raise ModelError(f"{ck}: unreadable checkpoint ({exc})") from exc
     _load_model_tensors(model, tensors, source=str(ck / "last.safetensors"))
     state: dict[int, dict[str, torch.Tensor]] = {}

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from tactilecli.drivers.live import LiveDecoder
+from tactilecli.evaluate.live import LiveDecoder
 from tactilecli.errors import ModelError
 from tactilecli.labels import AXES, AXIS_CLASSES
 from tactilecli.models.config import ModelConfig

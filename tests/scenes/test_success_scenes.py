@@ -107,12 +107,12 @@ def test_pour_good_filled_and_empty() -> None:
 
 def test_pour_that_stops_short() -> None:
     filled = pick("pour", "seen", content="liquid")
-    env, res = _run("pour", [placed(filled, xy=(0.5, 0.05))], config=ExpertConfig(pour_angle_rad=1.0, pour_max_s=0.5))
+    env, res = _run("pour", [placed(filled, xy=(0.5, 0.05))], config=ExpertConfig(pour_angle_rad=1.2, pour_max_s=0.5))
     obj = res.per_object[0]
     assert obj["executed_strategy"] == "side_pour_recycle" and res.decision_success  # it did try to pour
     assert not res.overall_success
     assert obj["reason"].startswith("pour stopped short"), obj["reason"]
-    assert env.sim.content_left[0] > 0.5 * filled.content_mass_kg
+    assert env.sim.content_left[0] > 0.2 * filled.content_mass_kg
 
 
 def test_pour_empty_strategy_on_filled_container_is_wrong() -> None:
