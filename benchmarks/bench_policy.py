@@ -133,10 +133,12 @@ def bench_train_loop(epochs: int) -> dict:
 def main() -> None:
     p = argparse.ArgumentParser()
     p.add_argument("--quick", action="store_true")
-    p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--threads", type=int, default=1,
+                   help="torch threads (1: process CPU time is the compute; with 2 on a busy machine "
+                        "OpenMP spin-waits inflate it)")
     a = p.parse_args()
     torch.set_num_threads(a.threads)
-    reps, steps = (10, 1) if a.quick else (30, 2)
+    reps, steps = (10, 1) if a.quick else (25, 2)
     t0 = time.time()
     doc = {
         "benchmark": "policy",
@@ -144,7 +146,6 @@ def main() -> None:
                     "loadavg_start": list(os.getloadavg()), "torch": torch.__version__},
         "inference": {
             "default": bench_inference("default", reps, image=96),
-            "default_128px": bench_inference("default", reps, image=128),
             "cpu": bench_inference("cpu", reps, image=96),
             "lerobot_size": bench_inference("lerobot-size", max(3, reps // 3), image=128),
         },
@@ -153,16 +154,16 @@ def main() -> None:
             "lerobot_size_bf16": bench_train_step("lerobot-size", steps, image=128, bf16=True),
             "default_fp32": bench_train_step("default", steps, image=96, bf16=False),
         },
-        "training_loop": bench_train_loop(2 if a.quick else 3),
+        "training_loop": bench_train_loop(2),
         "alternative_lerobot_act": LEROBOT_REFERENCE,
     }
     doc["machine"]["loadavg_end"] = list(os.getloadavg())
     ours = doc["training_step"]
     inf = doc["inference"]["default"]
     doc["comparison"] = {
-        "note": ("wall figures depend on what else the shared 2-core machine runs (see loadavg); cpu figures "
-                 "(process CPU time, all threads) do not; *_cpu_bound = batch / (cpu_s / threads), the "
-                 "rate on an otherwise idle machine with perfect thread scaling (an upper bound)"),
+        "note": ("wall figures depend on what else the shared 2-core machine runs (see loadavg); with one "
+                 "thread, cpu figures (process CPU time) are the compute and do not; "
+                 "*_cpu_bound = batch / (cpu_s / threads): the rate on an otherwise idle machine"),
         "chunk_ms_default": {"wall_min": inf["wall_ms_min"], "wall_median": inf["wall_ms_median"],
                              "cpu_median": inf["cpu_ms_median"], "goal": 20},
         "train_samples_per_s_lerobot_size": {

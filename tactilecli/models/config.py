@@ -45,6 +45,10 @@ class ModelConfig:
     random_per_ep: int = 3
     #: encode the windows the selector drops under no-grad and recompute the top-K with grad
     nograd_unselected: bool = False
+    #: training only: Gumbel noise of this scale added to the scores *for choosing* the top-K
+    #: (the soft mask uses the clean scores), so that every modality's tokens are sometimes chosen
+    #: and every encoder learns; 0 disables it (the paper)
+    select_noise: float = 0.0
     # head
     head: str = "triplet"
     text_dim: int = 384
@@ -66,6 +70,8 @@ class ModelConfig:
             raise ConfigError(f"model.head {self.head!r}: expected one of {', '.join(HEADS)}")
         if self.norm not in NORMS:
             raise ConfigError(f"model.norm {self.norm!r}: expected one of {', '.join(NORMS)}")
+        if self.select_noise < 0:
+            raise ConfigError(f"model.select_noise {self.select_noise}: expected >= 0")
         if self.k < 1:
             raise ConfigError(f"model.k {self.k}: expected >= 1")
         if self.random_per_ep < 1:

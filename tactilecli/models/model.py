@@ -135,9 +135,9 @@ class TactileRepModel(nn.Module):
         c = self.config
         if c.selection == "topk":
             assert self.topk is not None
-            feat, idx, s = self.topk(h, valid)
-            ok = valid.gather(1, idx)
-            return feat, idx, ok, s
+            s = self.topk.scores(h)
+            idx, ok = sel.topk_indices(self._choice_scores(s, generator), valid, self.topk.k)
+            return self.topk.select(h, s, valid, idx, ok), idx, ok, s
         if c.selection == "mean_all":
             return sel.mean_pool(h, valid), None, None, None
         if c.selection == "attention_all":
@@ -147,6 +147,14 @@ class TactileRepModel(nn.Module):
         if c.selection == "mean_per_ep":
             return sel.mean_per_ep(h, valid, ep), None, None, None
         return sel.random_per_ep(h, valid, ep, c.random_per_ep, generator), None, None, None
+
+    def _choice_scores(self, scores: torch.Tensor, generator: torch.Generator | None) -> torch.Tensor:
+        """Scores used to *choose* the top-K: Gumbel-perturbed in training when select_noise > 0."""
+        tau = self.config.select_noise
+        if not (self.training and tau > 0):
+            return scores
+        u = torch.rand(scores.shape, generator=generator).clamp_(1e-9, 1 - 1e-9)
+        return scores.detach() - tau * torch.log(-torch.log(u))
 
     def _finish(self, feat: torch.Tensor) -> tuple[torch.Tensor, dict[str, torch.Tensor] | None]:
         obj = self.project(feat)
@@ -167,7 +175,7 @@ class TactileRepModel(nn.Module):
         """
         c = self.config
         if self.training and c.nograd_unselected and c.selection == "topk" and torch.is_grad_enabled():
-            return self._forward_nograd(batch, token_mask=token_mask, chunk=chunk)
+            return self._forward_nograd(batch, token_mask=token_mask, chunk=chunk, generator=generator)
         tokens, valid, ep = self.token_grid(batch, chunk=chunk)
         if token_mask is not None:
             valid = valid & token_mask
@@ -176,7 +184,8 @@ class TactileRepModel(nn.Module):
         emb, logits = self._finish(feat)
         return Output(emb, logits, idx, ok, scores)
 
-    def _forward_nograd(self, batch: dict[str, torch.Tensor], *, token_mask: torch.Tensor | None, chunk: int) -> Output:
+    def _forward_nograd(self, batch: dict[str, torch.Tensor], *, token_mask: torch.Tensor | None, chunk: int,
+                        generator: torch.Generator | None = None) -> Output:
         assert self.topk is not None
         with torch.no_grad():
             tokens, valid, _ = self.token_grid(batch, chunk=chunk)
@@ -184,7 +193,7 @@ class TactileRepModel(nn.Module):
             valid = valid & token_mask
         h = self.fuse(tokens)  # grad reaches fuse and the scorer for every token, not the encoders
         scores = self.topk.scores(h)
-        idx, ok = sel.topk_indices(scores, valid, self.topk.k)
+        idx, ok = sel.topk_indices(self._choice_scores(scores, generator), valid, self.topk.k)
         t = batch["window_valid"].shape[1]
         mod, pos = self.token_windows(idx, t)
         # flat window row of each selected (trial, position): inverse of (win_trial, win_pos)

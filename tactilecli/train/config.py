@@ -67,8 +67,8 @@ PRESETS: dict[str, dict[str, dict[str, Any]]] = {
         "training": {"epochs": 200, "batch_size": 32, "lr": 1e-4},
     },
     "cpu": {
-        "model": {"cnn_widths": [16, 32, 64, 128], "norm": "group", "nograd_unselected": True},
-        "training": {"epochs": 40, "batch_size": 8, "lr": 1e-3},
+        "model": {"cnn_widths": [16, 32, 64, 128], "norm": "group", "nograd_unselected": True, "select_noise": 1.0},
+        "training": {"epochs": 30, "batch_size": 8, "lr": 1e-3},
     },
     # a few seconds on any machine: CLI tests and smoke runs
     "tiny": {

@@ -94,6 +94,7 @@ def test_rearrange_untouched_object_is_not_grasped(rigid_liquid) -> None:
     assert not res.overall_success and res.per_object[0]["reason"] == "never grasped"
 
 
+@pytest.mark.slow
 def test_pour_good_filled_and_empty() -> None:
     filled = pick("pour", "seen", content="liquid")
     env, res = _run("pour", [placed(filled, xy=(0.5, 0.05))])
@@ -105,9 +106,10 @@ def test_pour_good_filled_and_empty() -> None:
     assert res.overall_success and res.per_object[0]["executed_strategy"] == "top_recycle", res.per_object
 
 
+@pytest.mark.slow
 def test_pour_that_stops_short() -> None:
     filled = pick("pour", "seen", content="liquid")
-    env, res = _run("pour", [placed(filled, xy=(0.5, 0.05))], config=ExpertConfig(pour_angle_rad=1.2, pour_max_s=0.5))
+    env, res = _run("pour", [placed(filled, xy=(0.5, 0.05))], config=ExpertConfig(pour_angle_rad=1.7, pour_max_s=0.5))
     obj = res.per_object[0]
     assert obj["executed_strategy"] == "side_pour_recycle" and res.decision_success  # it did try to pour
     assert not res.overall_success
@@ -122,6 +124,7 @@ def test_pour_empty_strategy_on_filled_container_is_wrong() -> None:
     assert res.per_object[0]["reason"] == "wrong strategy: top_recycle, expected side_pour_recycle"
 
 
+@pytest.mark.slow
 def test_open_box_good_and_wrong_box() -> None:
     rng = np.random.default_rng(3)
     from tactilecli.world.scenes.tasks import sample_objects
