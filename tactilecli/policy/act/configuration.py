@@ -235,7 +235,7 @@ PRESETS: dict[str, dict[str, dict[str, Any]]] = {
             "n_vae_encoder_layers": 2, "backbone_widths": (16, 32, 64, 128), "backbone_stem": 16,
             "vibro_widths": (8, 16, 32, 64), "vibro_dim": 128,
         },
-        "train": {"epochs": 8, "max_steps_per_epoch": 60},
+        "train": {"epochs": 8, "max_steps_per_epoch": 40},
     },
     "lerobot-size": {
         "model": {
