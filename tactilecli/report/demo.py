@@ -4,7 +4,7 @@ Stages and what marks each complete (a complete stage is skipped, so a crashed d
 
     benchmark   OUT/benchmark/benchmark.json         tactilecli.world.benchmark.build_benchmark
     dataset     OUT/dataset/manifest.json            tactilecli.dataset.ingest
-    train       OUT/run/model.safetensors            tactilecli.train.train_rep (resumes from checkpoints/)
+    train       OUT/run/model.safetensors            tactilecli.train.train_rep (resume=True once config.json exists)
     evaluate    OUT/run/eval/{seen,unseen}.json      tactilecli.evaluate.evaluate
     decode      OUT/run/decode/{paraphrases,strict}-*.json  tactilecli.evaluate.decode(vocab=...)
     stream      OUT/run/stream/{seen,unseen}.json    tactilecli.evaluate.decode(stream=True)
@@ -131,7 +131,7 @@ def run_demo(
           lambda cb: _call("tactilecli.dataset", "ingest")([bench], data, jobs=jobs, on_progress=cb))
     stage("train", (run / "model.safetensors").is_file(),
           lambda cb: _call("tactilecli.train", "train_rep")(
-              data, run, preset="cpu", resume=(run / "checkpoints" / "last.json").is_file(), on_progress=cb))
+              data, run, preset="cpu", resume=(run / "config.json").is_file(), on_progress=cb))
 
     def items_stage(name: str, items: list[Any], path: Callable[[Any], Path], kind: str, fn: Callable[[Any], Any]) -> None:
         todo = [it for it in items if not (_doc_ok(path(it), kind) if kind else path(it).is_file())]

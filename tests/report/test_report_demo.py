@@ -45,6 +45,9 @@ class Chain:
 
     def train_rep(self, dataset: Path, out: Path, *, preset: str, resume: bool, on_progress: Any) -> dict:
         self.calls.append(("train_rep", {"preset": preset, "resume": resume}))
+        if (out / "config.json").is_file() and not resume:  # as train_rep: a run folder needs resume
+            raise ModelError(f"{out}: already holds a run")
+        write_json(out / "config.json", {"preset": preset})
         write_json(out / "checkpoints" / "last.json", {"epoch": 1})
         if self.crash_train:
             self.crash_train = False
