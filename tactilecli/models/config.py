@@ -49,6 +49,9 @@ class ModelConfig:
     #: (the soft mask uses the clean scores), so that every modality's tokens are sometimes chosen
     #: and every encoder learns; 0 disables it (the paper)
     select_noise: float = 0.0
+    #: choose K / n_modalities tokens from each modality instead of a global top-K (a departure
+    #: from the paper, for small data where one modality's scores can crowd out the others)
+    modality_quota: bool = False
     # head
     head: str = "triplet"
     text_dim: int = 384
@@ -72,6 +75,8 @@ class ModelConfig:
             raise ConfigError(f"model.norm {self.norm!r}: expected one of {', '.join(NORMS)}")
         if self.select_noise < 0:
             raise ConfigError(f"model.select_noise {self.select_noise}: expected >= 0")
+        if self.modality_quota and self.k % len(self.modalities):
+            raise ConfigError(f"model.modality_quota: model.k {self.k} is not divisible by the {len(self.modalities)} modalities")
         if self.k < 1:
             raise ConfigError(f"model.k {self.k}: expected >= 1")
         if self.random_per_ep < 1:

@@ -136,7 +136,7 @@ class TactileRepModel(nn.Module):
         if c.selection == "topk":
             assert self.topk is not None
             s = self.topk.scores(h)
-            idx, ok = sel.topk_indices(self._choice_scores(s, generator), valid, self.topk.k)
+            idx, ok = self._select(self._choice_scores(s, generator), valid)
             return self.topk.select(h, s, valid, idx, ok), idx, ok, s
         if c.selection == "mean_all":
             return sel.mean_pool(h, valid), None, None, None
@@ -147,6 +147,21 @@ class TactileRepModel(nn.Module):
         if c.selection == "mean_per_ep":
             return sel.mean_per_ep(h, valid, ep), None, None, None
         return sel.random_per_ep(h, valid, ep, c.random_per_ep, generator), None, None, None
+
+    def _select(self, choice: torch.Tensor, valid: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Top-K positions (B, K) in decreasing ``choice`` score; per-modality quota if configured."""
+        assert self.topk is not None
+        k = self.topk.k
+        n_mod = len(self.config.modalities)
+        if not self.config.modality_quota or n_mod == 1:
+            return sel.topk_indices(choice, valid, k)
+        t = choice.shape[1] // n_mod
+        parts = [sel.topk_indices(choice[:, m * t:(m + 1) * t], valid[:, m * t:(m + 1) * t], k // n_mod) for m in range(n_mod)]
+        idx = torch.cat([p[0] + m * t for m, p in enumerate(parts)], dim=1)
+        ok = torch.cat([p[1] for p in parts], dim=1)
+        key = choice.detach().gather(1, idx).masked_fill(~ok, float("-inf"))
+        order = key.argsort(dim=1, descending=True, stable=True)
+        return idx.gather(1, order), ok.gather(1, order)
 
     def _choice_scores(self, scores: torch.Tensor, generator: torch.Generator | None) -> torch.Tensor:
         """Scores used to *choose* the top-K: Gumbel-perturbed in training when select_noise > 0."""
@@ -193,7 +208,7 @@ class TactileRepModel(nn.Module):
             valid = valid & token_mask
         h = self.fuse(tokens)  # grad reaches fuse and the scorer for every token, not the encoders
         scores = self.topk.scores(h)
-        idx, ok = sel.topk_indices(self._choice_scores(scores, generator), valid, self.topk.k)
+        idx, ok = self._select(self._choice_scores(scores, generator), valid)
         t = batch["window_valid"].shape[1]
         mod, pos = self.token_windows(idx, t)
         # flat window row of each selected (trial, position): inverse of (win_trial, win_pos)
