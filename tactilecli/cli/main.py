@@ -22,7 +22,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "rep",        # train-rep, evaluate, decode, embed, experiment
     "report",     # report, demo
     "scenes",     # world demos, ingest-demos
-    "policy",     # train-policy, evaluate-policy
+    "policy",     # train-policy, evaluate-policy, policy-experiment
     "hardware",   # devices
 )
 

@@ -1,26 +1,32 @@
 """The context-aware ACT policy: configuration, model, training, rollouts, the experiment suite."""
 
-from tactilecli.policy.act.configuration import ACTConfig, ContextKind, PolicyConfig, TrainConfig, preset_config
-from tactilecli.policy.act.modeling import ContextACT
-from tactilecli.policy.checkpoint import load_policy
-from tactilecli.policy.data import open_demos
-from tactilecli.policy.experiment import VARIANTS, run_policy_experiment
-from tactilecli.policy.rollout import evaluate_policy
-from tactilecli.policy.runtime import PolicyRunner
-from tactilecli.policy.train import train_policy
+from __future__ import annotations
 
-__all__ = [
-    "ACTConfig",
-    "ContextACT",
-    "ContextKind",
-    "PolicyConfig",
-    "PolicyRunner",
-    "TrainConfig",
-    "VARIANTS",
-    "evaluate_policy",
-    "load_policy",
-    "open_demos",
-    "preset_config",
-    "run_policy_experiment",
-    "train_policy",
-]
+import importlib
+from typing import Any
+
+# Lazy re-exports: importing the package (the CLI does, for --help) must not import torch.
+_EXPORTS: dict[str, str] = {
+    "ACTConfig": "tactilecli.policy.act.configuration",
+    "ContextACT": "tactilecli.policy.act.modeling",
+    "ContextKind": "tactilecli.policy.act.configuration",
+    "PolicyConfig": "tactilecli.policy.act.configuration",
+    "PolicyRunner": "tactilecli.policy.runtime",
+    "TrainConfig": "tactilecli.policy.act.configuration",
+    "VARIANTS": "tactilecli.policy.experiment",
+    "evaluate_policy": "tactilecli.policy.rollout",
+    "load_policy": "tactilecli.policy.checkpoint",
+    "open_demos": "tactilecli.policy.data",
+    "preset_config": "tactilecli.policy.act.configuration",
+    "run_policy_experiment": "tactilecli.policy.experiment",
+    "train_policy": "tactilecli.policy.train",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(importlib.import_module(module), name)

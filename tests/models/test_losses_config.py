@@ -41,7 +41,7 @@ def test_triplet_positive_and_differentiable_when_mixed() -> None:
     loss.backward()
     assert emb.grad is not None and emb.grad.abs().sum() > 0
     loss2, _ = triplet_loss(emb, anchors, labels, margin=0.2, object_anchored=True)
-    assert float(loss2) > float(loss.detach())
+    assert float(loss2.detach()) > float(loss.detach())
 
 
 def test_triplet_with_one_class_in_batch_is_zero_not_nan() -> None:

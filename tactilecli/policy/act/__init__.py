@@ -1,7 +1,26 @@
 """ACT in three files: configuration, modelling, processing (plus the from-scratch backbones)."""
 
-from tactilecli.policy.act.configuration import ACTConfig, ContextKind, PolicyConfig, TrainConfig, preset_config
-from tactilecli.policy.act.modeling import ContextACT
-from tactilecli.policy.act.processing import Normalizer
+from __future__ import annotations
 
-__all__ = ["ACTConfig", "ContextACT", "ContextKind", "Normalizer", "PolicyConfig", "TrainConfig", "preset_config"]
+import importlib
+from typing import Any
+
+# Lazy re-exports: importing the package (the CLI does, for --help) must not import torch.
+_EXPORTS: dict[str, str] = {
+    "ACTConfig": "tactilecli.policy.act.configuration",
+    "ContextACT": "tactilecli.policy.act.modeling",
+    "ContextKind": "tactilecli.policy.act.configuration",
+    "Normalizer": "tactilecli.policy.act.processing",
+    "PolicyConfig": "tactilecli.policy.act.configuration",
+    "TrainConfig": "tactilecli.policy.act.configuration",
+    "preset_config": "tactilecli.policy.act.configuration",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(importlib.import_module(module), name)
