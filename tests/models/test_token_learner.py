@@ -147,3 +147,25 @@ def test_mean_per_ep_and_random_per_ep_respect_eps() -> None:
         picked = [int(v) for v in r[e] if v != 0 or 0 in allowed]
         assert set(picked) <= allowed | {0}
     assert r[2, 1] == 0  # EP 2 has one token: the second slot stays empty
+
+
+def test_modality_quota_and_selection_noise() -> None:
+    cfg = ModelConfig(**{**TINY, "k": 6}, modality_quota=True)
+    model = TactileRepModel(cfg).eval()
+    batch = _batch()
+    with torch.no_grad():
+        out = model(batch)
+    t = batch["window_valid"].shape[1]
+    for i in range(3):
+        assert torch.bincount(out.idx[i] // t, minlength=3).tolist() == [2, 2, 2]
+        sc = out.scores[i, out.idx[i]]
+        assert (sc[:-1] >= sc[1:]).all()
+    with pytest.raises(Exception, match="not divisible"):
+        ModelConfig(**{**TINY, "k": 5}, modality_quota=True)
+    noisy = TactileRepModel(ModelConfig(**TINY, select_noise=5.0)).train()
+    picks = {tuple(noisy(batch, generator=torch.Generator().manual_seed(s)).idx[0].tolist()) for s in range(4)}
+    assert len(picks) > 1  # training draws differ with the noise
+    noisy.eval()
+    with torch.no_grad():
+        a, b = noisy(batch).idx, noisy(batch).idx
+    assert torch.equal(a, b)  # no noise at inference
