@@ -89,6 +89,8 @@ class TactileRepModel(nn.Module):
             nn.ModuleDict({a: nn.Linear(c.d_obj, len(AXIS_CLASSES[a])) for a in AXES}) if c.head == "ce" else None
         )
         self.register_buffer("text_proj", text_projection(c.d_obj, c.text_dim, c.text_proj_seed), persistent=False)
+        #: multiplier of ``select_noise`` set by the training loop (its annealing schedule); 1 by default
+        self.noise_scale = 1.0
 
     # ---- tokens -------------------------------------------------------------------------
     def encode_windows(self, batch: dict[str, torch.Tensor], modality: str, rows: torch.Tensor | None = None) -> torch.Tensor:
@@ -165,7 +167,7 @@ class TactileRepModel(nn.Module):
 
     def _choice_scores(self, scores: torch.Tensor, generator: torch.Generator | None) -> torch.Tensor:
         """Scores used to *choose* the top-K: Gumbel-perturbed in training when select_noise > 0."""
-        tau = self.config.select_noise
+        tau = self.config.select_noise * self.noise_scale
         if not (self.training and tau > 0):
             return scores
         u = torch.rand(scores.shape, generator=generator).clamp_(1e-9, 1 - 1e-9)

@@ -170,11 +170,22 @@ def decode_audio(
             dlen = _u32(heads, len_at).astype(np.int64)
             if ((len_at + 4 + dlen) > rec_len + 9).any():
                 raise CorruptRecordingError("audio message: data length runs past its record")
-            found.append((buf, offs + len_at + 4, dlen, _head_stamps(heads[:, _P : _P + 16])))
+            starts = offs + len_at + 4
+            stamps_part = _head_stamps(heads[:, _P : _P + 16])
+            inside = starts + dlen <= buf.shape[0]
+            if not inside.all():
+                # A record cut by the end of the readable bytes (a recorder killed mid-write):
+                # keep the complete messages before it, as the scan keeps complete chunks.
+                keep = int(np.argmin(inside))
+                starts, dlen, stamps_part = starts[:keep], dlen[:keep], stamps_part[:keep]
+            found.append((buf, starts, dlen, stamps_part))
         else:
             stamps = np.concatenate([f[3] for f in found])
             lengths = np.concatenate([f[2] for f in found])
-            if in_place and len(found) == 1 and found[0][0].flags.writeable:
+            monotone = len(found) == 1 and bool(
+                (np.diff(found[0][1]) >= found[0][2][:-1]).all()  # increasing, non-overlapping runs
+            )
+            if in_place and monotone and found[0][0].flags.writeable:
                 return stamps, lengths, _compact(found[0][0], found[0][1], found[0][2])
             pieces = []
             for buf, starts, dlen, _st in found:

@@ -304,7 +304,9 @@ class _Walker:
             merged: dict[int, tuple[np.ndarray, list[np.ndarray]]] = {}
             for b, o in m.parts:
                 merged.setdefault(id(b), (b, []))[1].append(o)
-            m.parts = [(b, np.concatenate(os_) if len(os_) > 1 else os_[0]) for b, os_ in merged.values()]
+            # Chunks lie in each buffer in file order, so sorting the offsets restores file order
+            # even where unindexed chunks (a cut file's last ones) were walked before the rest.
+            m.parts = [(b, np.sort(np.concatenate(os_)) if len(os_) > 1 else os_[0]) for b, os_ in merged.values()]
 
     def _indexed_all(self, records: Any, buf: np.ndarray, refs: list[_ChunkRef], bases: list[int]) -> None:
         """Locate the messages of many chunks (all in ``buf``) through their Message Index records.

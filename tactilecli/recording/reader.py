@@ -330,7 +330,7 @@ def _truncation_warning(scan: Scan) -> str:
     lo = hi = None
     for msgs in scan.messages.values():
         t = _decode.log_times(msgs)
-        if t.shape[0]:
+        if t.shape[0] > 1:  # streams only: a one-off record (AudioInfo) may carry log time 0
             lo = int(t.min()) if lo is None else min(lo, int(t.min()))
             hi = int(t.max()) if hi is None else max(hi, int(t.max()))
     span = 0.0 if lo is None or hi is None else (hi - lo) / _NS
@@ -341,7 +341,7 @@ def _log_span(scan: Scan) -> tuple[int, int] | None:
     lo = hi = None
     for msgs in scan.messages.values():
         t = _decode.log_times(msgs)
-        if t.shape[0]:
+        if t.shape[0] > 1:  # streams only: a one-off record (AudioInfo) may carry log time 0
             lo = int(t.min()) if lo is None else min(lo, int(t.min()))
             hi = int(t.max()) if hi is None else max(hi, int(t.max()))
     return None if lo is None or hi is None else (lo, hi)

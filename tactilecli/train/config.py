@@ -24,6 +24,9 @@ class TrainConfig:
     # loss
     margin: float = 0.2
     object_anchored: bool = False
+    #: fraction of the epochs over which ``model.select_noise`` decays linearly to 0 (0: constant),
+    #: so the last epochs train on the same deterministic top-K that evaluation uses
+    select_noise_anneal: float = 0.0
     # data
     val_fraction: float = 0.2
     include_transit: bool = False
@@ -55,6 +58,8 @@ class TrainConfig:
             raise ConfigError(f"training.amp {self.amp!r}: expected 'none' or 'bf16'")
         if self.threads < 0:
             raise ConfigError(f"training.threads {self.threads}: expected >= 0")
+        if not 0.0 <= self.select_noise_anneal <= 1.0:
+            raise ConfigError(f"training.select_noise_anneal {self.select_noise_anneal}: expected 0 <= f <= 1")
         if self.noise_sigma < 0:
             raise ConfigError(f"training.noise_sigma {self.noise_sigma}: expected >= 0")
 

@@ -65,6 +65,14 @@ def _lr_at(cfg_lr: float, epoch: int, epochs: int) -> float:
     return cfg_lr * 0.5 * (1.0 + math.cos(math.pi * epoch / epochs))
 
 
+def _noise_scale(anneal: float, epoch: int, epochs: int) -> float:
+    """Multiplier of the selection noise in ``epoch`` (0-based): linear from 1 to 0 over the first
+    ``anneal * epochs`` epochs, then 0; always 1 when ``anneal`` is 0."""
+    if anneal <= 0:
+        return 1.0
+    return max(0.0, 1.0 - epoch / (anneal * epochs))
+
+
 def train_rep(
     dataset: Dataset | str | os.PathLike[str],
     out: str | os.PathLike[str],
@@ -155,6 +163,7 @@ def train_rep(
     for epoch in range(start_epoch, tcfg.epochs):
         t0 = time.perf_counter()
         model.train()
+        model.noise_scale = _noise_scale(tcfg.select_noise_anneal, epoch, tcfg.epochs)
         order = np.random.default_rng([seed, epoch]).permutation(n_tr)
         g = torch.Generator().manual_seed(seed * 1_000_003 + epoch)
         losses = []

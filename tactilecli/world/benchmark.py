@@ -74,7 +74,9 @@ def build_benchmark(out: str | Path, *, preset: str = "small", jobs: int = 1, se
                 if on_progress:
                     on_progress(done, total, p.trial_id)
         else:
-            ctx = multiprocessing.get_context("fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn")
+            # spawn, never fork: a forked child of a process that has used OpenMP (torch, numpy's
+            # BLAS) can spin forever inside the OpenMP runtime (seen here under pytest).
+            ctx = multiprocessing.get_context("spawn")
             with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
                 futures = {pool.submit(_one, p, str(f), preset) for p, f in pending}
                 try:

@@ -169,3 +169,16 @@ def test_modality_quota_and_selection_noise() -> None:
     with torch.no_grad():
         a, b = noisy(batch).idx, noisy(batch).idx
     assert torch.equal(a, b)  # no noise at inference
+
+
+def test_noise_scale_zero_selects_like_inference() -> None:
+    """The annealed end of training (noise_scale 0) chooses exactly the inference top-K."""
+    batch = _batch()
+    noisy = TactileRepModel(ModelConfig(**TINY, select_noise=5.0))
+    noisy.eval()
+    with torch.no_grad():
+        ref = noisy(batch).idx
+    noisy.train()
+    noisy.noise_scale = 0.0
+    for s in range(3):
+        assert torch.equal(noisy(batch, generator=torch.Generator().manual_seed(s)).idx, ref)

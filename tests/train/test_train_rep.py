@@ -163,3 +163,14 @@ def test_stratified_split_properties(keys: list[int], seed: int) -> None:
     assert len(val) <= want
     assert len(val) == min(want, sum(len(m) - 1 for m in groups.values()))
     assert stratified_split(tuples, 0.2, seed) == (train, val)
+
+
+def test_select_noise_anneal_schedule_and_validation() -> None:
+    from tactilecli.train.loop import _noise_scale
+
+    assert [_noise_scale(0.0, e, 10) for e in (0, 5, 9)] == [1.0, 1.0, 1.0]
+    assert [round(_noise_scale(0.5, e, 10), 6) for e in (0, 1, 4, 5, 9)] == [1.0, 0.8, 0.2, 0.0, 0.0]
+    _, t = resolve_config("cpu", {"select_noise_anneal": 0.25})
+    assert t.select_noise_anneal == 0.25
+    with pytest.raises(ConfigError, match="select_noise_anneal 1.5"):
+        resolve_config("cpu", {"select_noise_anneal": 1.5})

@@ -36,7 +36,7 @@ def test_capture_and_listen(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize("args, message", [
     (["capture", "--object", "nope-01", "--out", "{t}/x.mcap"], "no catalogue object 'nope-01'"),
-    (["capture", "--out", "{t}/x.mcap"], "needs --object"),
+    (["capture", "--out", "{t}/x.mcap"], "--object: required"),
     (["capture", "--object", "jar-01", "--out", "{t}/x.wav"], "expected a .mcap"),
     (["capture", "--object", "jar-01", "--out", "{t}/no/x.mcap"], "does not exist"),
     (["capture", "--object", "jar-01", "--eps", "spin", "--out", "{t}/x.mcap"], "--eps"),
