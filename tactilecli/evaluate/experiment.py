@@ -47,25 +47,27 @@ class Variant:
 
 
 _POOL = {"model.nograd_unselected": False}
+#: the paper's three modalities, named explicitly: the cpu preset defaults to force + velocity
+_ALL = {"model.modalities": ["vibro", "force", "velocity"]}
 
 SUITES: dict[str, list[Variant]] = {
-    "full": [Variant("full", "Ours (all modalities, top-K)")],
+    "full": [Variant("full", "Ours (all modalities, top-K)", dict(_ALL))],
     "modality": [
         Variant("vibro", "Vibrotactile only", {"model.modalities": ["vibro"]}),
         Variant("vibro_force", "Vibrotactile + force", {"model.modalities": ["vibro", "force"]}),
         Variant("vibro_velocity", "Vibrotactile + velocity", {"model.modalities": ["vibro", "velocity"]}),
-        Variant("all", "Ours (all modalities, top-K)"),
+        Variant("all", "Ours (all modalities, top-K)", dict(_ALL)),
     ],
     "selection": [
-        Variant("mean_all", "Mean pooling over all EPs", {"model.selection": "mean_all", **_POOL}),
-        Variant("attention_all", "Attention over all EPs", {"model.selection": "attention_all", **_POOL}),
-        Variant("random_per_ep", "Random 3 tokens per EP", {"model.selection": "random_per_ep", **_POOL}),
-        Variant("mean_per_ep", "Mean pooling per EP", {"model.selection": "mean_per_ep", **_POOL}),
-        Variant("topk", "Ours (all modalities, top-K)"),
+        Variant("mean_all", "Mean pooling over all EPs", {"model.selection": "mean_all", **_POOL, **_ALL}),
+        Variant("attention_all", "Attention over all EPs", {"model.selection": "attention_all", **_POOL, **_ALL}),
+        Variant("random_per_ep", "Random 3 tokens per EP", {"model.selection": "random_per_ep", **_POOL, **_ALL}),
+        Variant("mean_per_ep", "Mean pooling per EP", {"model.selection": "mean_per_ep", **_POOL, **_ALL}),
+        Variant("topk", "Ours (all modalities, top-K)", dict(_ALL)),
     ],
     "ce": [
-        Variant("ours", "Ours"),
-        Variant("ce", "CE", {"model.head": "ce"}),
+        Variant("ours", "Ours", dict(_ALL)),
+        Variant("ce", "CE", {"model.head": "ce", **_ALL}),
     ],
     "vocab": [
         Variant("training", "Training prompts", vocab="training", train_as="model"),

@@ -14,7 +14,7 @@ MODALITIES = ("vibro", "force", "velocity")
 SELECTIONS = ("topk", "mean_all", "attention_all", "random_per_ep", "mean_per_ep")
 #: ``triplet``: text-aligned embedding (the paper); ``ce``: four linear heads, cross-entropy.
 HEADS = ("triplet", "ce")
-NORMS = ("batch", "group")
+NORMS = ("batch", "group", "none")
 
 
 @dataclass

@@ -20,13 +20,30 @@ from torch import nn
 __all__ = ["ConvBlock", "SeriesEncoder", "VibroEncoder"]
 
 
+class _Bias(nn.Module):
+    """Learned per-channel bias (N, C, H, W) -> same; the ``norm='none'`` block's stand-in."""
+
+    def __init__(self, c: int) -> None:
+        super().__init__()
+        self.bias = nn.Parameter(torch.zeros(c))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return x + self.bias.view(1, -1, 1, 1)
+
+
 class ConvBlock(nn.Module):
     """conv k x k -> norm -> ReLU -> 2x2 average pool. (N, C_in, H, W) -> (N, C_out, H/2, W/2)."""
 
     def __init__(self, c_in: int, c_out: int, *, kernel: int, norm: str) -> None:
         super().__init__()
         self.conv = nn.Conv2d(c_in, c_out, kernel, padding=kernel // 2, bias=False)
-        self.norm: nn.Module = nn.BatchNorm2d(c_out) if norm == "batch" else nn.GroupNorm(1, c_out)
+        self.norm: nn.Module
+        if norm == "batch":
+            self.norm = nn.BatchNorm2d(c_out)
+        elif norm == "group":
+            self.norm = nn.GroupNorm(1, c_out)
+        else:  # "none": a per-channel bias only, so a window's level (band energy) is not normalised away
+            self.norm = _Bias(c_out)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return F.avg_pool2d(F.relu(self.norm(self.conv(x))), 2)

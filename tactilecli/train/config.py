@@ -71,9 +71,15 @@ PRESETS: dict[str, dict[str, dict[str, Any]]] = {
         "model": {"cnn_widths": [64, 128, 256, 512], "norm": "batch", "nograd_unselected": False},
         "training": {"epochs": 200, "batch_size": 32, "lr": 1e-4},
     },
+    # measured on the small benchmark (docs/results.md): with 37 training trials the vibrotactile
+    # CNN does not learn (vibro alone stays at the majority baseline) and, when present, the
+    # selector ends up choosing one modality only; force + velocity with the trial-anchored loss
+    # term and no selection noise is the configuration that clearly beats the majority baseline.
+    # ``--modalities vibro,force,velocity`` restores the paper's three modalities (CNN below).
     "cpu": {
-        "model": {"cnn_widths": [16, 32, 64, 128], "norm": "group", "nograd_unselected": True, "select_noise": 1.0},
-        "training": {"epochs": 30, "batch_size": 8, "lr": 1e-3},
+        "model": {"cnn_widths": [16, 32, 64, 128], "norm": "group", "nograd_unselected": True, "select_noise": 0.0,
+                  "modalities": ["force", "velocity"]},
+        "training": {"epochs": 30, "batch_size": 8, "lr": 1e-3, "object_anchored": True},
     },
     # a few seconds on any machine: CLI tests and smoke runs
     "tiny": {

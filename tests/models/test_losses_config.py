@@ -89,3 +89,21 @@ def test_config_json_round_trip_and_unknown_key() -> None:
     assert ModelConfig.from_json(c.to_json()) == c
     with pytest.raises(ConfigError, match="unknown key"):
         ModelConfig.from_json({**c.to_json(), "dropout": 0.1})
+
+
+def test_norm_none_is_a_bias_only_block() -> None:
+    """norm 'none': no normalisation layer, a learned per-channel bias; a louder copy of a window
+    gives a different token, and the config accepts it with the no-grad path (per-sample)."""
+    from torch import nn
+
+    from tactilecli.models.encoders import VibroEncoder
+
+    torch.manual_seed(0)
+    enc = VibroEncoder(n_mics=2, widths=(4, 8), kernel=5, norm="none", d_token=8)
+    assert not any(isinstance(m, (nn.GroupNorm, nn.BatchNorm2d)) for m in enc.modules())
+    x = torch.randn(2, 2, 64, 69)
+    a = enc(x)
+    assert a.shape == (2, 8) and not torch.allclose(a, enc(x + 3.0))
+    a.sum().backward()
+    assert enc.blocks[0].norm.bias.grad is not None
+    assert ModelConfig(norm="none", nograd_unselected=True).norm == "none"

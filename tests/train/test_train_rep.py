@@ -174,3 +174,10 @@ def test_select_noise_anneal_schedule_and_validation() -> None:
     assert t.select_noise_anneal == 0.25
     with pytest.raises(ConfigError, match="select_noise_anneal 1.5"):
         resolve_config("cpu", {"select_noise_anneal": 1.5})
+
+
+def test_cpu_preset_uses_the_measured_configuration() -> None:
+    m, t = resolve_config("cpu", None)
+    assert m.modalities == ("force", "velocity") and m.select_noise == 0.0 and t.object_anchored
+    m, _ = resolve_config("cpu", {"model.modalities": ["vibro", "force", "velocity"]})
+    assert m.modalities == ("vibro", "force", "velocity") and m.norm == "group"
