@@ -18,7 +18,7 @@ import os
 import shutil
 import time
 from collections.abc import Callable
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, Future, wait
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
@@ -206,10 +206,9 @@ def _build(found: list[Source], sources: list[dict[str, Any]], options: TrialOpt
             done += 1
             progress(done, n, s.path.name)
     else:
-        import multiprocessing as mp
+        from tactilecli.parallel import worker_pool
 
-        ctx = mp.get_context("spawn")  # no fork of a process that may hold torch/OpenMP threads
-        with ProcessPoolExecutor(max_workers=min(jobs, n), mp_context=ctx, initializer=init_worker) as pool:
+        with worker_pool(min(jobs, n), initializer=init_worker) as pool:
             futures: dict[Future[str], int] = {
                 pool.submit(run_worker, str(s.path), str(staging / f"t{i}"), opts_json): i for i, s in enumerate(found)
             }

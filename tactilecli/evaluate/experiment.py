@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -224,9 +224,9 @@ def run_experiment(
             if on_progress:
                 on_progress(done, total, f"{Path(run_dir).parent.name} seed {seed}")
     else:
-        import multiprocessing as mp
+        from tactilecli.parallel import worker_pool
 
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as pool:
+        with worker_pool(jobs) as pool:
             futures = [pool.submit(_one, t) for t in tasks]
             for fut in as_completed(futures):
                 try:

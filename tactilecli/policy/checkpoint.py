@@ -5,10 +5,13 @@
 ``RUN/metrics.json``                ``{"kind": "train-policy", "epochs": [...]}``
 ``RUN/context.safetensors``        text anchors per axis (text/oracle runs), float32 (n_classes, E)
 ``RUN/checkpoints/last.safetensors`` weights (``model.*``) + Adam state (``optim.<i>.<name>``)
-``RUN/checkpoints/last.json``       ``{"epoch", "param_groups", "metrics"}``
+``RUN/checkpoints/last.json``       ``{"epoch", "param_groups", "metrics"}`` (a readable copy)
 
 Every file is written under a ``.partial`` name and renamed, so a killed run leaves either the
-previous checkpoint or the new one, never half of one. Nothing is pickled.
+previous checkpoint or the new one, never half of one. The resume state (epoch, Adam's param
+groups, metrics) also travels inside ``last.safetensors``'s metadata, and resume reads it from
+there: a kill between the two renames cannot pair one epoch's weights with another's epoch
+number. Nothing is pickled.
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ from typing import Any
 
 import numpy as np
 import torch
+from safetensors import safe_open
 from safetensors.torch import load_file, save_file
 
 from tactilecli.errors import ModelError
@@ -79,16 +83,20 @@ def save_checkpoint(run: Path, model: torch.nn.Module, optim: torch.optim.Optimi
     for idx, st in state["state"].items():
         for name, value in st.items():
             tensors[f"optim.{idx}.{name}"] = value if torch.is_tensor(value) else torch.tensor(value)
-    _save_tensors_atomic(ck / "last.safetensors", tensors)
-    write_json_atomic(ck / "last.json", {"epoch": epoch, "param_groups": state["param_groups"], "metrics": metrics})
+    meta = {"epoch": epoch, "param_groups": state["param_groups"], "metrics": metrics}
+    _save_tensors_atomic(ck / "last.safetensors", tensors, {"format": "tactilecli-policy-checkpoint", "state": json.dumps(meta)})
+    write_json_atomic(ck / "last.json", meta)
 
 
 def load_checkpoint(run: Path, model: torch.nn.Module, optim: torch.optim.Optimizer) -> tuple[int, list[dict[str, Any]]]:
     """Restore weights and Adam state; returns (last finished epoch, metrics so far)."""
     ck = run / "checkpoints"
     try:
-        meta = json.loads((ck / "last.json").read_text())
+        with safe_open(str(ck / "last.safetensors"), framework="pt") as f:
+            stored = (f.metadata() or {}).get("state")
         tensors = load_file(str(ck / "last.safetensors"))
+        # the state inside the weights file is the one that matches them; last.json is a copy
+        meta = json.loads(stored) if stored is not None else json.loads((ck / "last.json").read_text())
     except FileNotFoundError as exc:
         raise ModelError(f"{ck}: no checkpoint to resume ({exc.filename} missing)") from exc
     except Exception as exc:  # JSON, OS and safetensors errors alike

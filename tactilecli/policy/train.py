@@ -205,7 +205,7 @@ def train_policy(
     model = ContextACT(cfg.model).to(dist.device)
     optim = torch.optim.Adam(model.parameters(), lr=tcfg.lr, weight_decay=tcfg.weight_decay)
     start, history = 0, []
-    if resume and (out / "checkpoints" / "last.json").is_file():
+    if resume and (out / "checkpoints" / "last.safetensors").is_file():
         last, history = load_checkpoint(out, model, optim)
         start = last + 1
     net: torch.nn.Module = model

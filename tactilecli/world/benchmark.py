@@ -10,13 +10,13 @@ resumes where it stopped (a finished file is deterministic and is kept).
 from __future__ import annotations
 
 import json
-import multiprocessing
 import os
 from collections.abc import Callable
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, wait
 from pathlib import Path
 
 from tactilecli.errors import ConfigError
+from tactilecli.parallel import worker_pool
 from tactilecli.world.catalogue import TrialPlan, plan_trials
 
 __all__ = ["BENCHMARK_FORMAT", "build_benchmark", "preset_summary"]
@@ -74,10 +74,8 @@ def build_benchmark(out: str | Path, *, preset: str = "small", jobs: int = 1, se
                 if on_progress:
                     on_progress(done, total, p.trial_id)
         else:
-            # spawn, never fork: a forked child of a process that has used OpenMP (torch, numpy's
-            # BLAS) can spin forever inside the OpenMP runtime (seen here under pytest).
-            ctx = multiprocessing.get_context("spawn")
-            with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
+            # spawned single-threaded workers: see tactilecli.parallel
+            with worker_pool(jobs) as pool:
                 futures = {pool.submit(_one, p, str(f), preset) for p, f in pending}
                 try:
                     while futures:

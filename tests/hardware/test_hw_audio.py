@@ -74,7 +74,18 @@ def test_wav_microphone_errors(tmp_path, case: str) -> None:
         WavMicrophone(p)
 
 
-def test_no_input_device_is_a_clear_error() -> None:
+@pytest.fixture
+def portaudio() -> None:
+    """PortAudio (Debian's libportaudio2) loaded: skip with the reason here, fail under CI=true."""
+    from tests.conftest import require_system
+
+    try:
+        audio_devices._sounddevice()
+    except DriverError as exc:
+        require_system("PortAudio", False, f"{exc}")
+
+
+def test_no_input_device_is_a_clear_error(portaudio: None) -> None:
     devices = list_input_devices()
     if devices:
         assert resolve_device(devices[0].index, 1).index == devices[0].index
@@ -120,7 +131,7 @@ def test_make_microphone_choices(tmp_path) -> None:
     assert robot.name == "franky" and mic.channels == 2
 
 
-def test_devices_command_json_and_text() -> None:
+def test_devices_command_json_and_text(portaudio: None) -> None:
     from tactilecli.cli.main import app
 
     runner = CliRunner()

@@ -132,3 +132,28 @@ def test_ddp_with_two_cpu_processes(tmp_path: Path, demoset: Path) -> None:
     metrics = json.loads((tmp_path / "ddp" / "metrics.json").read_text())
     assert metrics["world_size"] == 2 and len(metrics["epochs"]) == 1
     assert load_policy(tmp_path / "ddp").model is not None
+
+
+def test_checkpoint_state_travels_with_its_weights(tmp_path: Path) -> None:
+    """A kill between the two renames leaves a new last.safetensors beside an old last.json:
+    resume must take the epoch stored with the weights, not the stale copy."""
+    import torch
+
+    from tactilecli.policy.checkpoint import load_checkpoint, save_checkpoint
+
+    torch.manual_seed(0)
+    net = torch.nn.Linear(3, 2)
+    opt = torch.optim.Adam(net.parameters(), lr=1e-3)
+    net(torch.randn(4, 3)).sum().backward()
+    opt.step()
+    save_checkpoint(tmp_path, net, opt, epoch=1, metrics=[{"epoch": 0}, {"epoch": 1}])
+    stale = (tmp_path / "checkpoints" / "last.json").read_text()
+    opt.step()
+    save_checkpoint(tmp_path, net, opt, epoch=2, metrics=[{"epoch": 0}, {"epoch": 1}, {"epoch": 2}])
+    (tmp_path / "checkpoints" / "last.json").write_text(stale)  # the torn state
+    net2 = torch.nn.Linear(3, 2)
+    opt2 = torch.optim.Adam(net2.parameters(), lr=1e-3)
+    epoch, metrics = load_checkpoint(tmp_path, net2, opt2)
+    assert epoch == 2 and len(metrics) == 3
+    assert torch.equal(net2.weight, net.weight)
+    assert int(opt2.state_dict()["state"][0]["step"]) == 2

@@ -23,7 +23,7 @@ import io
 import json
 import os
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import as_completed
 from pathlib import Path
 
 import numpy as np
@@ -199,9 +199,9 @@ def record_demos(task: str, out: str | Path, *, episodes: int, objects: str = "s
             if on_progress:
                 on_progress(len(entries), episodes, f"ok {sum(bool(e['overall_success']) for e in entries)}")
     else:
-        import multiprocessing as mp
+        from tactilecli.parallel import worker_pool
 
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as pool:
+        with worker_pool(jobs) as pool:
             futures = [pool.submit(_worker, args) for args in work]  # type: ignore[arg-type]
             for fut in as_completed(futures):
                 entries.append(fut.result())
