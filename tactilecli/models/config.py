@@ -7,7 +7,7 @@ from typing import Any
 
 from tactilecli.errors import ConfigError
 
-__all__ = ["HEADS", "MODALITIES", "NORMS", "SELECTIONS", "ModelConfig"]
+__all__ = ["HEADS", "MODALITIES", "NORMS", "SELECTIONS", "VIBRO_ENCODERS", "ModelConfig"]
 
 MODALITIES = ("vibro", "force", "velocity")
 #: Token compression: the paper's top-K learner and the four baselines of table ``rep-ablation``.
@@ -15,6 +15,9 @@ SELECTIONS = ("topk", "mean_all", "attention_all", "random_per_ep", "mean_per_ep
 #: ``triplet``: text-aligned embedding (the paper); ``ce``: four linear heads, cross-entropy.
 HEADS = ("triplet", "ce")
 NORMS = ("batch", "group", "none")
+#: ``cnn``: the PANN Cnn6-like CNN (the paper); ``bands``: an MLP over each mel band's max and
+#: mean over the window's frames (a CPU-budget departure, see docs/representation.md)
+VIBRO_ENCODERS = ("cnn", "bands")
 
 
 @dataclass
@@ -31,6 +34,7 @@ class ModelConfig:
     n_frames: int = 69
     modalities: tuple[str, ...] = MODALITIES
     # vibrotactile encoder (PANN Cnn6-like: 5x5 conv, norm, ReLU, 2x2 average pool per block)
+    vibro_encoder: str = "cnn"
     cnn_widths: tuple[int, ...] = (64, 128, 256, 512)
     cnn_kernel: int = 5
     norm: str = "batch"
@@ -71,6 +75,8 @@ class ModelConfig:
             raise ConfigError(f"model.selection {self.selection!r}: expected one of {', '.join(SELECTIONS)}")
         if self.head not in HEADS:
             raise ConfigError(f"model.head {self.head!r}: expected one of {', '.join(HEADS)}")
+        if self.vibro_encoder not in VIBRO_ENCODERS:
+            raise ConfigError(f"model.vibro_encoder {self.vibro_encoder!r}: expected one of {', '.join(VIBRO_ENCODERS)}")
         if self.norm not in NORMS:
             raise ConfigError(f"model.norm {self.norm!r}: expected one of {', '.join(NORMS)}")
         if self.select_noise < 0:

@@ -17,7 +17,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-__all__ = ["ConvBlock", "SeriesEncoder", "VibroEncoder"]
+__all__ = ["BandEncoder", "ConvBlock", "SeriesEncoder", "VibroEncoder"]
 
 
 class _Bias(nn.Module):
@@ -67,6 +67,26 @@ class VibroEncoder(nn.Module):
         x = x.mean(dim=2)  # over frequency -> (N, C, T')
         x = x.amax(dim=2) + x.mean(dim=2)  # over time (PANN) -> (N, C)
         return F.relu(self.fc(x))
+
+
+class BandEncoder(nn.Module):
+    """Log-mel window (N, n_mics, n_mels, n_frames) -> token (N, d_token), without convolutions.
+
+    Each mel band of each microphone is reduced over the window's frames by max (the transient
+    peaks of taps and impacts) and mean (the sustained rattle, slosh and friction); the
+    2 * n_mics * n_mels statistics go through an MLP (hidden-d_token, ReLU). A CPU-budget
+    departure from the paper's PANN CNN: on the small benchmark the CNN does not learn in the
+    cpu preset's ~150 optimiser steps, while these statistics are linearly decodable
+    (docs/results.md).
+    """
+
+    def __init__(self, *, n_mics: int, n_mels: int, hidden: int, d_token: int) -> None:
+        super().__init__()
+        self.mlp = nn.Sequential(nn.Linear(2 * n_mics * n_mels, hidden), nn.ReLU(), nn.Linear(hidden, d_token), nn.ReLU())
+
+    def forward(self, mel: torch.Tensor) -> torch.Tensor:
+        stats = torch.cat([mel.amax(dim=3), mel.mean(dim=3)], dim=1)  # (N, 2 * n_mics, n_mels)
+        return self.mlp(stats.flatten(1))
 
 
 class SeriesEncoder(nn.Module):

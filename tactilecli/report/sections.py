@@ -151,15 +151,30 @@ def training(inputs: Inputs, out: Path) -> Section:
     png = fig.training_curves([(f"{r.label}" + (f" seed{r.seed}" if r.seed is not None else ""), r.metrics["epochs"]) for r in runs],
                               out / "figures" / "training.png")
     sec.figures.append((png, "Training loss and validation accuracy (axis average) per epoch."))
-    table = Table("training", "Training: last epoch", ("Run", "Epochs", "Loss", "Val. acc. (avg.)", "Time (s)"))
+    table = Table("training", "Training: last epoch",
+                  ("Run", "Model", "Epochs", "Loss", "Val. acc. (avg.)", "Time (s)"))
     for r in runs:
         last = r.metrics["epochs"][-1]
         total = sum(float(e.get("time_s") or 0.0) for e in r.metrics["epochs"])
         val = (last.get("val_accuracy") or {}).get("mean")
-        table.add(str(r.path.name if r.seed is None else f"{r.label}/seed{r.seed}"), str(len(r.metrics["epochs"])),
+        table.add(str(r.path.name if r.seed is None else f"{r.label}/seed{r.seed}"), _model_summary(r.config),
+                  str(len(r.metrics["epochs"])),
                   "–" if last.get("loss") is None else f"{last['loss']:.4f}", fmt_mean_std(val), f"{total:.1f}")
     sec.tables.append(table)
     return sec
+
+
+def _model_summary(config: dict | None) -> str:
+    """``preset; modalities (vibro encoder); selection; head`` from a run's config.json, or "–"."""
+    model = (config or {}).get("model")
+    if not isinstance(model, dict):
+        return "–"
+    mods = list(model.get("modalities") or [])
+    names = [f"vibro ({model.get('vibro_encoder', 'cnn')})" if m == "vibro" else str(m) for m in mods]
+    parts = [str(config.get("preset")) if config and config.get("preset") else None, " + ".join(names) or None,
+             str(model.get("selection")) + (f" K={model.get('k')}" if model.get("selection") == "topk" else "")
+             if model.get("selection") else None, model.get("head")]
+    return "; ".join(p for p in parts if p) or "–"
 
 
 def _embed_runs(inputs: Inputs) -> list[Run]:

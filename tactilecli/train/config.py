@@ -71,15 +71,17 @@ PRESETS: dict[str, dict[str, dict[str, Any]]] = {
         "model": {"cnn_widths": [64, 128, 256, 512], "norm": "batch", "nograd_unselected": False},
         "training": {"epochs": 200, "batch_size": 32, "lr": 1e-4},
     },
-    # measured on the small benchmark (docs/results.md): with 37 training trials the vibrotactile
-    # CNN does not learn (vibro alone stays at the majority baseline) and, when present, the
-    # selector ends up choosing one modality only; force + velocity with the trial-anchored loss
-    # term and no selection noise is the configuration that clearly beats the majority baseline.
-    # ``--modalities vibro,force,velocity`` restores the paper's three modalities (CNN below).
+    # measured on the small benchmark (docs/results.md): the vibrotactile channel carries most of
+    # the information (a linear probe on per-EP band peaks reaches 0.94 / 0.98), but the PANN CNN
+    # does not learn it in a CPU budget, and with 37 training trials the force MLP memorises
+    # trials (training loss -> 0) and the selector then prefers force tokens. Vibrotactile tokens
+    # from the band-statistics encoder, 150 epochs, the trial-anchored loss term and no selection
+    # noise is the configuration that measured best (about 100 s on 2 cores).
+    # ``--modalities vibro,force,velocity`` restores the paper's three modalities.
     "cpu": {
         "model": {"cnn_widths": [16, 32, 64, 128], "norm": "group", "nograd_unselected": True, "select_noise": 0.0,
-                  "modalities": ["force", "velocity"]},
-        "training": {"epochs": 30, "batch_size": 8, "lr": 1e-3, "object_anchored": True},
+                  "modalities": ["vibro"], "vibro_encoder": "bands"},
+        "training": {"epochs": 150, "batch_size": 8, "lr": 1e-3, "object_anchored": True},
     },
     # a few seconds on any machine: CLI tests and smoke runs
     "tiny": {

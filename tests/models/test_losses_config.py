@@ -107,3 +107,24 @@ def test_norm_none_is_a_bias_only_block() -> None:
     a.sum().backward()
     assert enc.blocks[0].norm.bias.grad is not None
     assert ModelConfig(norm="none", nograd_unselected=True).norm == "none"
+
+
+def test_band_encoder_reads_band_peaks_and_levels() -> None:
+    """vibro_encoder 'bands': per-band max and mean over frames -> MLP; a transient peak in one
+    band changes the token, a permutation of frames does not; unknown encoders are refused."""
+    from tactilecli.models.encoders import BandEncoder
+    from tactilecli.models.model import TactileRepModel
+
+    torch.manual_seed(0)
+    enc = BandEncoder(n_mics=2, n_mels=64, hidden=32, d_token=16)
+    x = torch.randn(3, 2, 64, 69)
+    a = enc(x)
+    assert a.shape == (3, 16)
+    assert torch.allclose(a, enc(x[..., torch.randperm(69)]), atol=1e-6)  # order of frames is pooled away
+    peak = x.clone()
+    peak[:, 0, 10, 5] += 20.0
+    assert not torch.allclose(a, enc(peak))
+    m = TactileRepModel(ModelConfig(modalities=("vibro",), vibro_encoder="bands", d_token=16, d_hidden=16, d_obj=8, k=2))
+    assert isinstance(m.encoders["vibro"], BandEncoder)
+    with pytest.raises(ConfigError, match="model.vibro_encoder 'rnn': expected one of cnn, bands"):
+        ModelConfig(vibro_encoder="rnn")

@@ -51,6 +51,9 @@ def test_report_of_a_real_run(tiny_run: tuple[Path, Path], tmp_path: Path) -> No
     rows = list(csv.DictReader(io.StringIO((out / "tables" / "runs-accuracy.csv").read_text())))
     row = next(r for r in rows if r["Method (split)"] == "run (U)")
     assert row["Material"] == fmt_mean_std(ev["accuracy"]["material"]) and row["Avg."] == fmt_mean_std(ev["accuracy"]["mean"])
+    training = next(csv.DictReader(io.StringIO((out / "tables" / "training.csv").read_text())))
+    cfg = json.loads((run / "config.json").read_text())
+    assert training["Model"].startswith(f"{cfg['preset']}; vibro (cnn) + force + velocity; topk K=")
     figures = {Path(f).name for f in doc["figures"]}
     assert {"token-timeline.png", "token-eps-seen.png", "embedding-seen.png", "stream.png", "vocab-run.png"} <= figures
     page = (out / "index.html").read_text()

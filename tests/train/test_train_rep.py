@@ -178,6 +178,7 @@ def test_select_noise_anneal_schedule_and_validation() -> None:
 
 def test_cpu_preset_uses_the_measured_configuration() -> None:
     m, t = resolve_config("cpu", None)
-    assert m.modalities == ("force", "velocity") and m.select_noise == 0.0 and t.object_anchored
+    assert m.modalities == ("vibro",) and m.vibro_encoder == "bands" and m.select_noise == 0.0 and t.object_anchored
+    assert t.epochs == 150
     m, _ = resolve_config("cpu", {"model.modalities": ["vibro", "force", "velocity"]})
     assert m.modalities == ("vibro", "force", "velocity") and m.norm == "group"
