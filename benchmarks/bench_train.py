@@ -83,8 +83,11 @@ def main() -> None:
     torch.set_num_threads(os.cpu_count() or 1)
     batch = _batch(args.trials, args.windows)
     n = args.trials * args.windows
-    cpu, _ = resolve_config("cpu", None)
-    full_grad, _ = resolve_config("cpu", {"model.nograd_unselected": False})
+    # the CNN rows: the cpu preset's settings with the paper's three modalities and the CNN
+    cnn_ov = {"model.modalities": ["vibro", "force", "velocity"], "model.vibro_encoder": "cnn"}
+    cpu, _ = resolve_config("cpu", cnn_ov)
+    full_grad, _ = resolve_config("cpu", {**cnn_ov, "model.nograd_unselected": False})
+    bands, _ = resolve_config("cpu", None)  # the cpu preset as shipped: vibro tokens, band-statistics encoder
     res = {
         "machine": {"cpus": os.cpu_count(), "torch": torch.__version__, "threads": torch.get_num_threads()},
         "batch": {"trials": args.trials, "windows_per_trial": args.windows, "windows": n},
@@ -93,6 +96,7 @@ def main() -> None:
             "alt_all_tokens_with_grad_fp32": _step_time(full_grad, batch, args.repeats),
             "alt_nograd_bf16_autocast": _step_time(cpu, batch, args.repeats, amp=True),
             "alt_nograd_channels_last": _step_time(cpu, batch, args.repeats, channels_last=True),
+            "cpu_preset_bands_vibro_only": _step_time(bands, batch, args.repeats),
         },
         "encoder_forward_windows_per_s": {
             "cpu_preset_16_32_64_128": n / _forward_time((16, 32, 64, 128), n, args.repeats),
