@@ -11,6 +11,7 @@ import typer
 from tactilecli.cli._common import cli_command, console, emit_json, progress_bar
 from tactilecli.errors import ConfigError
 from tactilecli.policy.act.configuration import PRESETS, ContextKind
+from tactilecli.seeds import parse_seeds
 
 __all__ = ["parse_seeds", "parse_sets", "register"]
 
@@ -22,24 +23,6 @@ class ObjectSplit(str, Enum):
 
 
 
-def parse_seeds(text: str) -> list[int]:
-    """``"0-7"`` -> [0..7]; ``"0,3,5"`` -> [0, 3, 5]; ranges and lists combine (``"0-2,7"``)."""
-    seeds: list[int] = []
-    try:
-        for part in text.split(","):
-            part = part.strip()
-            if "-" in part:
-                lo, hi = (int(p) for p in part.split("-", 1))
-                if hi < lo:
-                    raise ValueError
-                seeds.extend(range(lo, hi + 1))
-            elif part:
-                seeds.append(int(part))
-    except ValueError:
-        raise ConfigError(f"--seeds {text!r}: expected a list like 0-7 or 0,2,5 (non-negative, ranges ascending)") from None
-    if not seeds or any(s < 0 for s in seeds):
-        raise ConfigError(f"--seeds {text!r}: expected at least one non-negative seed")
-    return sorted(set(seeds))
 
 
 def parse_sets(items: list[str]) -> dict[str, dict[str, Any]]:

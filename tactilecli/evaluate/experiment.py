@@ -30,6 +30,7 @@ import numpy as np
 from tactilecli.dataset import Dataset, open_dataset
 from tactilecli.errors import ConfigError, TactileError
 from tactilecli.labels import AXES
+from tactilecli.seeds import parse_seeds
 from tactilecli.train.checkpoint import read_json, write_json
 
 __all__ = ["SUITES", "Variant", "parse_seeds", "run_experiment", "summarise", "table_markdown"]
@@ -79,24 +80,6 @@ SUITES: dict[str, list[Variant]] = {
 _EVAL_SPLITS = ("seen", "unseen")
 
 
-def parse_seeds(spec: str) -> list[int]:
-    """``"0-7"``, ``"0,2,5"`` or ``"3"`` -> sorted distinct seeds."""
-    seeds: set[int] = set()
-    try:
-        for part in spec.split(","):
-            part = part.strip()
-            if "-" in part:
-                lo, hi = (int(x) for x in part.split("-", 1))
-                if hi < lo:
-                    raise ValueError
-                seeds.update(range(lo, hi + 1))
-            elif part:
-                seeds.add(int(part))
-    except ValueError as exc:
-        raise ConfigError(f"--seeds {spec!r}: expected e.g. 0-7, 0,2,5 or 3 (non-negative integers)") from exc
-    if not seeds or min(seeds) < 0:
-        raise ConfigError(f"--seeds {spec!r}: expected at least one non-negative seed")
-    return sorted(seeds)
 
 
 def _one(args: tuple[str, str, str, int, dict[str, Any], list[str], list[str | None], int]) -> tuple[str, int, dict[str, Any]]:
