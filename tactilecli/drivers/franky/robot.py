@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import ipaddress
 import json
+import signal
 import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -63,6 +64,40 @@ def _import_franky() -> Any:
     except ImportError as exc:  # pragma: no cover - franky-control is a dependency
         raise DriverError(f"franky driver: cannot import franky ({exc}); install franky-control") from exc
     return franky
+
+
+class _CtrlC:
+    """SIGINT turned into a flag while a procedure runs, raised as KeyboardInterrupt by our loops.
+
+    franky's blocking calls (``join_motion``) run Python's signal handlers themselves
+    (``PyErr_CheckSignals``) and can swallow the KeyboardInterrupt the default handler raises
+    there: a Ctrl-C then went unnoticed and the schedule ran to its end (seen under load in the
+    Ctrl-C test). Our handler only sets a flag, which the motion and idle loops check.
+    """
+
+    def __init__(self) -> None:
+        self.hit = False
+        self._prev: Any = None
+
+    def __enter__(self) -> _CtrlC:
+        self.hit = False
+        if threading.current_thread() is threading.main_thread():
+            self._prev = signal.signal(signal.SIGINT, self._on_sigint)
+        return self
+
+    def _on_sigint(self, signum: int, frame: Any) -> None:
+        self.hit = True
+
+    def check(self) -> None:
+        if self.hit:
+            raise KeyboardInterrupt
+
+    def __exit__(self, exc_type: Any, exc: Any, tb: Any) -> None:
+        if self._prev is not None:
+            signal.signal(signal.SIGINT, self._prev)
+            self._prev = None
+        if self.hit and exc_type is None:
+            raise KeyboardInterrupt
 
 
 class _Publisher:
@@ -132,6 +167,7 @@ class FrankyRobot:
         self._plan_xyz: tuple[float, float, float] | None = None
         self._quat0: np.ndarray | None = None
         self._lock = threading.Lock()
+        self._ctrl_c = _CtrlC()
         self._buffer: list[Any] = []
         self._next_publish_ns: int | None = None
         self._width_cache = 0.0
@@ -218,8 +254,10 @@ class FrankyRobot:
         what = f"procedure {procedure.index} ({procedure.ep})"
         t0 = time.monotonic()
         try:
-            for step in steps:
-                self._run_step(what, step, pub, t0)
+            with self._ctrl_c:
+                for step in steps:
+                    self._ctrl_c.check()
+                    self._run_step(what, step, pub, t0)
         except BaseException:
             self.stop()
             raise
@@ -422,6 +460,7 @@ class FrankyRobot:
         try:
             robot.move(motion, asynchronous=True)
             while not robot.join_motion(0.01):
+                self._ctrl_c.check()
                 pub.feed(self._drain())
         except Exception as exc:
             pub.feed(self._drain())
@@ -449,6 +488,7 @@ class FrankyRobot:
         robot = self._robot
         deadline = time.monotonic() + duration_s
         while True:
+            self._ctrl_c.check()
             pub.feed([robot.state])
             if until is not None:
                 if until():
