@@ -21,10 +21,6 @@ class ObjectSplit(str, Enum):
     unseen = "unseen"
 
 
-
-
-
-
 def parse_sets(items: list[str]) -> dict[str, dict[str, Any]]:
     """``["model.dim=64", "train.lr=1e-3"]`` -> ``{"model": {"dim": 64}, "train": {"lr": 0.001}}`` (values as JSON)."""
     import json

@@ -48,7 +48,7 @@ class Variant:
 
 
 _POOL = {"model.nograd_unselected": False}
-#: the paper's three modalities, named explicitly: the cpu preset defaults to force + velocity
+#: the paper's three modalities, named explicitly: the cpu preset defaults to vibrotactile only
 _ALL = {"model.modalities": ["vibro", "force", "velocity"]}
 
 SUITES: dict[str, list[Variant]] = {
@@ -78,8 +78,6 @@ SUITES: dict[str, list[Variant]] = {
 }
 
 _EVAL_SPLITS = ("seen", "unseen")
-
-
 
 
 def _one(args: tuple[str, str, str, int, dict[str, Any], list[str], list[str | None], int]) -> tuple[str, int, dict[str, Any]]:

@@ -94,7 +94,7 @@ def load_checkpoint(run: Path, model: torch.nn.Module, optim: torch.optim.Optimi
     try:
         with safe_open(str(ck / "last.safetensors"), framework="pt") as f:
             stored = (f.metadata() or {}).get("state")
-        tensors = load_file(str(ck / "last.safetensors"))
+            tensors = {k: f.get_tensor(k) for k in f.keys()}
         # the state inside the weights file is the one that matches them; last.json is a copy
         meta = json.loads(stored) if stored is not None else json.loads((ck / "last.json").read_text())
     except FileNotFoundError as exc:

@@ -169,12 +169,13 @@ def _model_summary(config: dict | None) -> str:
     model = (config or {}).get("model")
     if not isinstance(model, dict):
         return "–"
-    mods = list(model.get("modalities") or [])
-    names = [f"vibro ({model.get('vibro_encoder', 'cnn')})" if m == "vibro" else str(m) for m in mods]
-    parts = [str(config.get("preset")) if config and config.get("preset") else None, " + ".join(names) or None,
-             str(model.get("selection")) + (f" K={model.get('k')}" if model.get("selection") == "topk" else "")
-             if model.get("selection") else None, model.get("head")]
-    return "; ".join(p for p in parts if p) or "–"
+    names = [f"vibro ({model.get('vibro_encoder', 'cnn')})" if m == "vibro" else str(m)
+             for m in model.get("modalities") or []]
+    selection = model.get("selection")
+    if selection == "topk":
+        selection = f"topk K={model.get('k')}"
+    parts = [(config or {}).get("preset"), " + ".join(names), selection, model.get("head")]
+    return "; ".join(str(p) for p in parts if p) or "–"
 
 
 def _embed_runs(inputs: Inputs) -> list[Run]:
