@@ -86,7 +86,9 @@ def train_policy_cmd(
                                on_progress=on_progress)
     last = metrics["epochs"][-1] if metrics["epochs"] else {}
     console.print(f"policy run {out}: {len(metrics['epochs'])} epochs, loss {last.get('loss', float('nan')):.4f}, "
-                  f"val L1 {last.get('val_l1') if last.get('val_l1') is not None else float('nan'):.4f}")
+                  f"val L1 {last.get('val_l1') if last.get('val_l1') is not None else float('nan'):.4f}"
+                  + (f" (executed part: joints {last['val_joint_rad_exec']:.3f} rad, gripper "
+                     f"{last['val_gripper_mm_exec']:.1f} mm)" if last.get("val_joint_rad_exec") is not None else ""))
     if json_out:
         emit_json(metrics)
 

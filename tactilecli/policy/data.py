@@ -118,8 +118,14 @@ def open_demos(path: str | Path) -> DemoSet:
     return DemoSet(path=root, manifest=manifest, segments=segments, **arrays)
 
 
-def split_segments(demos: DemoSet, val_fraction: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
-    """80/20 split by episode (seeded): (train segment indices, validation segment indices)."""
+def split_segments(demos: DemoSet, val_fraction: float, seed: int, *,
+                   include_failed: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """80/20 split by episode (seeded): (train segment indices, validation segment indices).
+
+    Segments the expert failed (``expert_success`` false: a slip, a short pour) are left out of
+    both unless ``include_failed``: a policy should not imitate them. The split is drawn over
+    all episodes, so dropping failures does not move a good episode between train and val.
+    """
     episodes = np.array(sorted(demos.segments["episode_id"].astype(str).unique()))
     rng = np.random.default_rng(seed)
     rng.shuffle(episodes)
@@ -130,7 +136,10 @@ def split_segments(demos: DemoSet, val_fraction: float, seed: int) -> tuple[np.n
         n_val = 0
     val_eps = set(episodes[:n_val].tolist())
     is_val = demos.segments["episode_id"].astype(str).isin(val_eps).to_numpy()
-    return np.flatnonzero(~is_val), np.flatnonzero(is_val)
+    keep = np.ones(len(demos.segments), dtype=bool)
+    if not include_failed and "expert_success" in demos.segments.columns:
+        keep = demos.segments["expert_success"].fillna(True).astype(bool).to_numpy()
+    return np.flatnonzero(~is_val & keep), np.flatnonzero(is_val & keep)
 
 
 class DemoSampler:

@@ -114,14 +114,22 @@ def _prepare_out(out: Path, resume: bool) -> None:
 
 
 def _validate(model: ContextACT, sampler: DemoSampler, provider: ContextProvider, demos: DemoSet,
-              norm: Normalizer, cfg: PolicyConfig, device: torch.device) -> float | None:
-    """Mean L1 (scaled units) of the prior-mean prediction over up to 8 validation batches."""
+              norm: Normalizer, cfg: PolicyConfig, device: torch.device) -> dict[str, float] | None:
+    """Open-loop error of the prior-mean prediction over up to 8 validation batches.
+
+    ``val_l1``: mean L1 in scaled units (the training loss's term); ``val_joint_rad`` and
+    ``val_gripper_mm``: the same errors in physical units, over the whole chunk and over the
+    part a rollout executes (``*_exec``: the first ``n_action_steps``).
+    """
     if len(sampler) == 0:
         return None
     rng = np.random.default_rng(cfg.seed)
     rows = np.sort(rng.choice(len(sampler), size=min(len(sampler), 8 * cfg.train.batch_size), replace=False))
     xyz_all = demos.object_xyz()
-    total, count = 0.0, 0.0
+    half = torch.from_numpy(norm._mid_half("action")[1])
+    n_exec = cfg.model.n_action_steps
+    err_sum = torch.zeros(2, half.shape[0], dtype=torch.float64)  # [whole chunk, executed part] x dim
+    cnt = torch.zeros(2, dtype=torch.float64)
     model.eval()
     with torch.no_grad():
         for i in range(0, len(rows), cfg.train.batch_size):
@@ -129,11 +137,18 @@ def _validate(model: ContextACT, sampler: DemoSampler, provider: ContextProvider
             ctx = np.stack([provider.training(demos.labels(s), rng) for s in raw["segment"]])
             batch = make_batch(raw, ctx, xyz_all[raw["segment"]], norm, device)
             pred = model.predict_chunk(batch)
-            keep = (~batch["action_is_pad"]).unsqueeze(-1).float()
-            total += float(((pred - batch["action"]).abs() * keep).sum())
-            count += float(keep.sum()) * pred.shape[-1]
+            keep = (~batch["action_is_pad"]).unsqueeze(-1).to(torch.float64).cpu()
+            err = (pred - batch["action"]).abs().to(torch.float64).cpu() * keep
+            err_sum[0] += err.sum(dim=(0, 1))
+            err_sum[1] += err[:, :n_exec].sum(dim=(0, 1))
+            cnt[0] += keep.sum()
+            cnt[1] += keep[:, :n_exec].sum()
     model.train()
-    return total / max(count, 1.0)
+    mean = err_sum / cnt.clamp(min=1.0).unsqueeze(-1)  # scaled units, per dim
+    phys = mean * half.to(torch.float64)
+    return {"val_l1": float(mean[0].mean()),
+            "val_joint_rad": float(phys[0, :7].mean()), "val_gripper_mm": float(phys[0, 7] * 1000),
+            "val_joint_rad_exec": float(phys[1, :7].mean()), "val_gripper_mm_exec": float(phys[1, 7] * 1000)}
 
 
 def train_policy(
@@ -179,7 +194,10 @@ def train_policy(
     if provider.dim != cfg.model.context_dim:
         raise ModelError(f"--rep {rep}: context width {provider.dim} differs from the run's {cfg.model.context_dim}")
     tcfg = cfg.train
-    train_ids, val_ids = split_segments(demos, tcfg.val_fraction, cfg.seed)
+    train_ids, val_ids = split_segments(demos, tcfg.val_fraction, cfg.seed, include_failed=tcfg.include_failed)
+    if not len(train_ids):
+        raise ModelError(f"{demos.path}: no successful demonstration segment to train on "
+                         "(every segment has expert_success false; --set train.include_failed=true uses them)")
     chunk = cfg.model.chunk_size
     train_s = DemoSampler(demos, train_ids, chunk)
     val_s = DemoSampler(demos, val_ids, chunk)
@@ -197,7 +215,7 @@ def train_policy(
             "split": {"train_segments": demos.segments.loc[train_ids, "segment_id"].astype(str).tolist(),
                       "val_segments": demos.segments.loc[val_ids, "segment_id"].astype(str).tolist()},
             "context_unmatched_labels": [list(k) for k in missing],
-            "max_segment_steps": int(demos.segments["n_steps"].max()),
+            "max_segment_steps": int(demos.segments.loc[np.r_[train_ids, val_ids], "n_steps"].max()),
         })
         if provider.anchors is not None:
             save_anchors(out, provider.anchors)
@@ -248,7 +266,7 @@ def train_policy(
         elapsed = time.perf_counter() - t0
         val = _validate(model, val_s, provider, demos, norm, cfg, dist.device) if dist.main else None
         row = {"epoch": epoch, **{k: dist.mean(v / steps_per_epoch) for k, v in sums.items()},
-               "val_l1": val, "lr": tcfg.lr, "time_s": round(elapsed, 3),
+               **(val if val is not None else {"val_l1": None}), "lr": tcfg.lr, "time_s": round(elapsed, 3),
                "samples_per_s": round(steps_per_epoch * tcfg.batch_size / max(elapsed, 1e-9), 2)}
         history.append(row)
         if dist.main:

@@ -80,10 +80,11 @@ class _Gather:
         record has the same length, CDR_LE encapsulation and the same frame_id length; else None."""
         if self.n == 0:
             return None
-        lens = self.col(1, 8).view("<u8").reshape(-1)
+        rows = self.col(1, _P + 16 - 1)  # length .. the CDR header's frame_id length: one gather
+        lens = np.ascontiguousarray(rows[:, :8]).view("<u8").reshape(-1)
         if (lens != lens[0]).any() or int(lens[0]) < 22 + 16:
             return None
-        head = self.col(_P, 16)
+        head = rows[:, _P - 1 :]
         if (head[:, 0] != 0).any() or (head[:, 1] != 1).any():
             return None
         strlen = _u32(head, 12)
@@ -278,8 +279,9 @@ def _joint_fast(
     names_end = body0 + pos
     if names_end > rec_len:
         raise _Layout
-    region = g.col(_P + 16, names_end - _P - 16)
-    if not (region == row[_P + 16 : names_end]).all():
+    lo = _P + 16
+    body = g.col(lo, rec_len - lo)  # every record after the CDR header: one gather, then views
+    if not (body[:, : names_end - lo] == row[lo:names_end]).all():
         raise _Layout  # frame ids or names differ between messages: take the generic path
     arrays = []
     for _ in range(3):
@@ -287,7 +289,7 @@ def _joint_fast(
         if body0 + pos + 4 > rec_len:
             raise _Layout
         n = int(row[body0 + pos : body0 + pos + 4].view("<u4")[0])
-        if (_u32(g.col(body0 + pos, 4), 0) != n).any():
+        if (_u32(body, body0 + pos - lo) != n).any():
             raise _Layout
         pos += 4
         if n:
@@ -295,7 +297,7 @@ def _joint_fast(
             a = body0 + pos
             if a + 8 * n > rec_len or n != count:
                 raise _Layout
-            arrays.append(g.col(a, 8 * n).view("<f8").reshape(-1, n).astype(np.float64))
+            arrays.append(np.ascontiguousarray(body[:, a - lo : a - lo + 8 * n]).view("<f8").astype(np.float64))
             pos += 8 * n
         else:
             arrays.append(np.full((g.n, count), np.nan))

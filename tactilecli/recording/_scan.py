@@ -29,6 +29,11 @@ import numpy as np
 from tactilecli.errors import CorruptRecordingError, RecordingError
 from tactilecli.recording._mcap import MAGIC, OP
 
+try:  # python-isal's CRC-32 (same polynomial as zlib's) is ~10x faster on x86 with PCLMUL
+    from isal.isal_zlib import crc32 as _crc32
+except ImportError:  # pragma: no cover - isal is a dependency; zlib is the fallback
+    _crc32 = zlib.crc32
+
 __all__ = ["ChannelInfo", "Messages", "Scan", "scan_mcap"]
 
 _U16 = struct.Struct("<H")
@@ -268,7 +273,7 @@ class _Walker:
                         f"{where}: decompressed to {'more than ' if got > r.usize else ''}{got} bytes, header says {r.usize}"
                     )
             if r.crc != 0:
-                computed = zlib.crc32(out)
+                computed = _crc32(out)
                 if computed != r.crc:
                     return CorruptRecordingError(
                         f"{where}: CRC mismatch (stored 0x{r.crc:08x}, computed 0x{computed:08x})"
@@ -315,23 +320,25 @@ class _Walker:
         chunk, and records do not overlap. A chunk whose indexed records do not cover it exactly
         (schemas or channels inside, unindexed messages) has its gaps walked record by record.
         """
-        offs_l, cid_l, chunk_l = [], [], []
+        offs_l, cids, chunks, counts = [], [], [], []
         for k, r in enumerate(refs):
             for cid, pos, n in r.indexes:
                 if n:
                     e = np.frombuffer(self.data, dtype="<u8", count=2 * n, offset=pos).reshape(n, 2)
                     offs_l.append(e[:, 1])
-                    cid_l.append(np.full(n, cid, dtype=np.int64))
-                    chunk_l.append(np.full(n, k, dtype=np.int64))
+                    cids.append(cid)
+                    chunks.append(k)
+                    counts.append(n)
         if not offs_l:
             for r, b0 in zip(refs, bases, strict=True):
                 self._walk_inner(records, buf, b0, b0 + r.usize, f"{self.name}: chunk at offset {r.offset}")
             return
+        counts_a = np.asarray(counts, dtype=np.int64)
+        cid_all = np.repeat(np.asarray(cids, dtype=np.int64), counts_a)
+        chunk_all = np.repeat(np.asarray(chunks, dtype=np.int64), counts_a)
         usize = np.array([r.usize for r in refs], dtype=np.int64)
         base = np.array(bases, dtype=np.int64)
         local_u = np.concatenate(offs_l)
-        cid_all = np.concatenate(cid_l)
-        chunk_all = np.concatenate(chunk_l)
         bad = local_u > (usize[chunk_all] - 31).clip(0).astype(np.uint64)
         if bad.any():
             k = int(chunk_all[np.argmax(bad)])
@@ -363,8 +370,10 @@ class _Walker:
         if (so[1:] < se[:-1]).any():
             k = int(chunk_all[order][1:][np.argmax(so[1:] < se[:-1])])
             raise CorruptRecordingError(f"{self.name}: chunk at offset {refs[k].offset}: message index entries overlap")
-        covered = np.bincount(chunk_all, weights=(ends - offs).astype(np.float64), minlength=len(refs))
-        for k in np.nonzero(covered.astype(np.int64) != usize)[0].tolist():
+        covered = np.zeros(len(refs), dtype=np.int64)
+        firsts = np.flatnonzero(np.r_[True, chunk_all[1:] != chunk_all[:-1]])
+        covered[chunk_all[firsts]] = np.add.reduceat(ends - offs, firsts)  # chunk_all runs chunk by chunk
+        for k in np.nonzero(covered != usize)[0].tolist():
             r, b0 = refs[k], bases[k]
             mask = chunk_all[order] == k
             ko, ke = so[mask], se[mask]
@@ -374,13 +383,13 @@ class _Walker:
                 self._walk_inner(
                     records, buf, int(gap_starts[g]), int(gap_ends[g]), f"{self.name}: chunk at offset {r.offset}"
                 )
-        unknown = set(np.unique(cid_all).tolist()) - set(self.channels)
+        unknown = set(cids) - set(self.channels)
         if unknown:
             raise CorruptRecordingError(f"{self.name}: message index for unknown channel {min(unknown)}")
         # Each channel's messages in file (= write) order, so jumps back in time stay visible.
         cs = cid_all[order]
-        for cid in np.unique(cs).tolist():
-            self._msgs(int(cid)).parts.append((buf, so[cs == cid]))
+        for cid in sorted(set(cids)):
+            self._msgs(cid).parts.append((buf, so[cs == cid]))
 
     def _walk_inner(self, records: bytearray, buf: np.ndarray, pos: int, end: int, where: str) -> None:
         per_channel: dict[int, list[int]] = {}

@@ -58,6 +58,21 @@ def test_train_policy_missing_dataset(tmp_path: Path) -> None:
     assert res.exit_code == 1 and "not a folder: expected a demonstration dataset" in res.output
 
 
+def test_train_policy_refuses_only_failed_demos(tmp_path: Path, demoset: Path) -> None:
+    import shutil
+
+    import pandas as pd
+
+    d = tmp_path / "d"
+    shutil.copytree(demoset, d)
+    seg = pd.read_parquet(d / "segments.parquet")
+    seg["expert_success"] = False
+    seg.to_parquet(d / "segments.parquet")
+    res = runner.invoke(app, ["train-policy", str(d), "--context", "none", "--out", str(tmp_path / "r")])
+    assert res.exit_code == 1 and "no successful demonstration segment" in res.output
+    assert "Traceback" not in res.output
+
+
 def test_evaluate_policy_errors(tmp_path: Path, oracle_run: Path) -> None:
     res = runner.invoke(app, ["evaluate-policy", str(tmp_path), "rearrange", "--episodes", "1"])
     assert res.exit_code == 1 and "config.json: missing: expected a policy run" in res.output

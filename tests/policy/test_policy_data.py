@@ -36,6 +36,21 @@ def test_split_is_by_episode(demoset: Path) -> None:
     assert np.array_equal(split_segments(d, 0.2, seed=0)[1], val)
 
 
+def test_failed_expert_segments_are_left_out(demoset: Path, tmp_path: Path) -> None:
+    d = _copy(demoset, tmp_path)
+    seg = pd.read_parquet(d / "segments.parquet")
+    seg.loc[0, "expert_success"] = False
+    seg.to_parquet(d / "segments.parquet")
+    demos = open_demos(d)
+    train, val = split_segments(demos, 0.2, seed=0)
+    assert 0 not in set(train.tolist()) | set(val.tolist())
+    assert len(train) + len(val) == len(seg) - 1
+    train_all, val_all = split_segments(demos, 0.2, seed=0, include_failed=True)
+    assert len(train_all) + len(val_all) == len(seg)
+    # dropping a failure never moves a good segment across the split
+    assert set(train.tolist()) <= set(train_all.tolist()) and set(val.tolist()) <= set(val_all.tolist())
+
+
 def _copy(demoset: Path, tmp_path: Path) -> Path:
     dst = tmp_path / "d"
     shutil.copytree(demoset, dst)

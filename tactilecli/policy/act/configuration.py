@@ -164,6 +164,7 @@ class TrainConfig:
     weight_decay: float = 1e-4
     epochs: int = 50
     val_fraction: float = 0.2  # split by episode, so no episode is in both
+    include_failed: bool = False  # train on segments the expert failed too (default: left out)
     grad_clip: float = 10.0
     bf16: bool = False  # autocast the forward pass to bfloat16 on CPU
     max_steps_per_epoch: int | None = None  # cap (None: every training sample once per epoch)
