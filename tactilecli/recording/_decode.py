@@ -13,6 +13,7 @@ A Message record at offset ``o``: opcode ``o``, length ``o+1``, channel ``o+9``,
 from __future__ import annotations
 
 import struct
+import threading
 from collections.abc import Iterator
 from typing import Any
 
@@ -45,8 +46,6 @@ def _rows(buf: np.ndarray, offs: np.ndarray, start: int, length: int) -> np.ndar
         raise CorruptRecordingError(f"message record runs past its chunk ({length} bytes at +{start})")
     if not offs.shape[0]:
         return np.zeros((0, length), dtype=np.uint8)
-    if length >= 512:  # long rows: one memcpy per row beats numpy's strided gather
-        return np.concatenate([buf[o : o + length] for o in (offs + start).tolist()]).reshape(-1, length)
     win = np.lib.stride_tricks.as_strided(buf[start:], shape=(n, length), strides=(1, 1), writeable=False)
     return win[offs]
 
@@ -394,8 +393,13 @@ class GenericDecoder:
         self.by_channel = messages
         self._store: Any = None
         self._registered: set[int] = set()
+        self._lock = threading.Lock()  # streams may be decoded in threads (reader prefetch)
 
     def _typestore(self, ch: ChannelInfo) -> Any:
+        with self._lock:
+            return self._typestore_locked(ch)
+
+    def _typestore_locked(self, ch: ChannelInfo) -> Any:
         from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
         if self._store is None:

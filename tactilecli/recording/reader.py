@@ -9,6 +9,7 @@ message definitions taken from the files themselves.
 from __future__ import annotations
 
 import json
+import os
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -25,6 +26,7 @@ from tactilecli.recording.types import AudioChunks, EpEvent, JointSeries, Record
 __all__ = ["detect_format", "read_recording"]
 
 _NS = 1_000_000_000
+_PREFETCH_MESSAGES = 20_000  # below this, threads cost more than they save
 WRENCH_COLUMNS = ("fx", "fy", "fz", "tx", "ty", "tz")
 VELOCITY_COLUMNS = ("vx", "vy", "vz")
 
@@ -65,6 +67,7 @@ class _McapSource:
         self.name = str(scan.path)
         self.by_topic = {ch.topic: ch for ch in scan.channels.values()}
         self.generic = _decode.GenericDecoder(self.name, scan.channels, scan.messages)
+        self._pending: dict[tuple[str, str], Any] = {}
 
     def topics(self) -> dict[str, tuple[str, int]]:
         return {t: (ch.schema_name, self.scan.messages.get(ch.id, _EMPTY).count) for t, ch in self.by_topic.items()}
@@ -81,8 +84,41 @@ class _McapSource:
             return iter(())
         return self.generic.messages(cid)
 
+    def prefetch(self, jobs: list[tuple[StreamSource, str]]) -> None:
+        """Start the fast-path decodes of these (source, role) streams in two threads.
+
+        numpy's gathers and copies release the GIL, so the stream decodes of a long trial
+        overlap. Audio in a writable (decompression) buffer is not prefetched: its fast path
+        compacts the bytes in place, overwriting the other records, so it runs alone, last; audio
+        in the read-only file map is copied out and may overlap the rest. :meth:`fast` collects
+        (and re-raises) results.
+        """
+        def in_place(src: StreamSource) -> bool:
+            msgs = self.scan.messages.get(self.by_topic[src.topic].id)
+            return msgs is None or any(buf.flags.writeable for buf, _o in msgs.parts)
+
+        jobs = [(s, r) for s, r in jobs if s.topic in self.by_topic and not (r == "audio" and in_place(s))]
+        n = sum(self.scan.messages.get(self.by_topic[s.topic].id, _EMPTY).count for s, _r in jobs)
+        if len(jobs) < 2 or n < _PREFETCH_MESSAGES or (os.cpu_count() or 1) < 2:
+            return
+        from concurrent.futures import ThreadPoolExecutor
+
+        pool = ThreadPoolExecutor(max_workers=2)
+        for s, role in jobs:
+            self._pending[(s.topic, role)] = pool.submit(self._fast, s.topic, s, role)
+        pool.shutdown(wait=False)
+
     def fast(self, topic: str, src: StreamSource, role: str) -> Any:
         """Fast-path result for a standard type with no field path, else None."""
+        pending = self._pending.pop((topic, role), None)
+        if pending is not None:
+            return pending.result()
+        if role == "audio":  # compacts in place: no prefetched decode may still be reading
+            for fut in self._pending.values():
+                fut.exception()
+        return self._fast(topic, src, role)
+
+    def _fast(self, topic: str, src: StreamSource, role: str) -> Any:
         ch = self.by_topic[topic]
         if src.field or src.position or _FAST_TYPES.get(ch.schema_name) != role or ch.message_encoding != "cdr":
             return None
@@ -250,6 +286,11 @@ def _assemble(
     # Audio is decoded last: its fast path compacts the audio bytes inside the decompression
     # buffer (no 40 MB copy), which overwrites the other records there.
     _require(tm.audio, "audio", topics, name, tm)
+    prefetch = getattr(source, "prefetch", None)
+    if prefetch is not None:
+        jobs = [(s, role) for s, role in ((tm.audio, "audio"), (tm.wrench, "wrench"), (tm.joints, "joints"),
+                                          (None if tm.velocity_from_joints else tm.velocity, "twist")) if s is not None]
+        prefetch(jobs)
     wrench = velocity = None
     joints = None
     if _require(tm.wrench, "wrench", topics, name, tm):
