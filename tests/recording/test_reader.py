@@ -242,3 +242,43 @@ def test_ep_event_with_bad_params_json(tmp_path: Path) -> None:
         )
     with pytest.raises(RecordingError, match=r"/tactile/ep_event at 7 ns: EP event params are not a JSON object"):
         read_recording(path)
+
+
+@pytest.mark.parametrize("compression", COMPRESSIONS)
+def test_threaded_stream_decode_matches_serial(tmp_path: Path, compression: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Long trials decode their streams in two threads: same arrays, same warnings, same errors."""
+    import tactilecli.recording.reader as reader
+
+    path = tmp_path / "t.mcap"
+    write_trial(path, compression=compression, seconds=2.5, chunk_seconds=0.5)
+    cut = _cut(path, tmp_path / "cut.mcap", path.stat().st_size * 2 // 3)
+    serial = [read_recording(p) for p in (path, cut)]
+    monkeypatch.setattr(reader, "_PREFETCH_MESSAGES", 0)
+    monkeypatch.setattr(reader.os, "cpu_count", lambda: 2)
+    threaded = [read_recording(p) for p in (path, cut)]
+    for a, b in zip(serial, threaded, strict=True):
+        assert a.warnings == b.warnings
+        np.testing.assert_array_equal(a.audio.samples, b.audio.samples)
+        np.testing.assert_array_equal(a.audio.stamps_ns, b.audio.stamps_ns)
+        for s in ("wrench", "velocity"):
+            np.testing.assert_array_equal(getattr(a, s).values, getattr(b, s).values)
+        np.testing.assert_array_equal(a.joints.position, b.joints.position)
+    assert serial[1].warnings and serial[1].audio.n_chunks < serial[0].audio.n_chunks
+
+
+def test_threaded_decode_surfaces_a_bad_stream_as_its_own_error(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A decode that fails in a worker thread raises the toolkit's error in the caller."""
+    import tactilecli.recording.reader as reader
+    from tactilecli.recording import _decode
+
+    path = tmp_path / "t.mcap"
+    write_trial(path, compression="none", seconds=1.0)
+    monkeypatch.setattr(reader, "_PREFETCH_MESSAGES", 0)
+    monkeypatch.setattr(reader.os, "cpu_count", lambda: 2)
+
+    def broken(*_a: object, **_k: object) -> None:
+        raise CorruptRecordingError(f"{path}: joint state bytes do not decode")
+
+    monkeypatch.setattr(_decode, "decode_joint_state", broken)
+    with pytest.raises(CorruptRecordingError, match="joint state bytes do not decode"):
+        read_recording(path)
