@@ -133,12 +133,12 @@ def bench_train_loop(epochs: int) -> dict:
 def main() -> None:
     p = argparse.ArgumentParser()
     p.add_argument("--quick", action="store_true")
-    p.add_argument("--threads", type=int, default=1,
-                   help="torch threads (1: process CPU time is the compute; with 2 on a busy machine "
+    p.add_argument("--threads", type=int, default=2,
+                   help="torch threads (2: as LeRobot's reference figures; 1: process CPU time is the compute; with 2 on a busy machine "
                         "OpenMP spin-waits inflate it)")
     a = p.parse_args()
     torch.set_num_threads(a.threads)
-    reps, steps = (10, 1) if a.quick else (25, 2)
+    reps, steps = (10, 1) if a.quick else (25, 4)
     t0 = time.time()
     doc = {
         "benchmark": "policy",

@@ -151,7 +151,9 @@ class ContextACT(nn.Module):
     # -- pieces -------------------------------------------------------------------------------
     def _camera_tokens(self, images: torch.Tensor) -> torch.Tensor:
         """(2B, 3, H, W) -> (2B, h*w, D)."""
-        feat = self.feat_proj(self.backbone(images))  # (2B, D, h, w)
+        # channels_last lets oneDNN run the convolutions without layout reorders (~5-10% of a
+        # LeRobot-size training step on CPU); weights stay in the default layout.
+        feat = self.feat_proj(self.backbone(images.contiguous(memory_format=torch.channels_last)))  # (2B, D, h, w)
         return feat.flatten(2).transpose(1, 2)
 
     def _context(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
