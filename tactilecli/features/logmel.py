@@ -227,11 +227,9 @@ class LogMel:
             pad = cfg.n_fft // 2 if cfg.center else 0
             nf = self.n_frames(n_samples)
             nb = self._hi - self._lo
-            cplx = torch.complex64 if self.dtype == torch.float32 else torch.complex128
             buf = {
                 "padded": torch.zeros(rows, n_samples + 2 * pad, dtype=self.dtype),
                 "frames": torch.empty(rows, nf, cfg.n_fft, dtype=self.dtype),
-                "spec": torch.empty(rows, nf, cfg.n_fft // 2 + 1, dtype=cplx),
                 "power": torch.empty(rows, nf, 2 * nb, dtype=self.dtype),
                 "mel": torch.empty(rows, nf, cfg.n_mels, dtype=self.dtype),
             }
@@ -260,8 +258,10 @@ class LogMel:
             padded[:, pad + n:].copy_(body[:, n - pad - 1:n - 1].flip(-1))
         frames = padded.unfold(-1, cfg.n_fft, cfg.hop_length)
         torch.mul(frames, self._win, out=b["frames"])
-        torch.fft.rfft(b["frames"], out=b["spec"])
-        used = torch.view_as_real(b["spec"])[:, :, self._lo:self._hi].reshape(rows, -1, 2 * (self._hi - self._lo))
+        # rfft into a fresh tensor: with ``out=`` torch computes into a temporary and copies
+        # (measured: 659 vs 467 us for a 7 x 69 x 1024 block on one thread).
+        spec = torch.fft.rfft(b["frames"])
+        used = torch.view_as_real(spec)[:, :, self._lo:self._hi].reshape(rows, -1, 2 * (self._hi - self._lo))
         power = torch.square(used, out=b["power"])
         if cfg.power == 2.0:
             parts = []
