@@ -126,7 +126,7 @@ def _validate(model: ContextACT, sampler: DemoSampler, provider: ContextProvider
     rng = np.random.default_rng(cfg.seed)
     rows = np.sort(rng.choice(len(sampler), size=min(len(sampler), 8 * cfg.train.batch_size), replace=False))
     xyz_all = demos.object_xyz()
-    half = torch.from_numpy(norm._mid_half("action")[1])
+    half = torch.from_numpy(norm.half_range("action"))
     n_exec = cfg.model.n_action_steps
     err_sum = torch.zeros(2, half.shape[0], dtype=torch.float64)  # [whole chunk, executed part] x dim
     cnt = torch.zeros(2, dtype=torch.float64)

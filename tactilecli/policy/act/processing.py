@@ -49,6 +49,10 @@ class Normalizer:
         lo, hi = self.low[key], self.high[key]
         return (hi + lo) / 2, np.maximum((hi - lo) / 2, 1e-3).astype(np.float32)
 
+    def half_range(self, key: str) -> np.ndarray:
+        """float32 [shape=(dim,)]: physical units per scaled unit of ``key`` (an error of e scaled is e * this)."""
+        return self._mid_half(key)[1]
+
     def scale(self, key: str, x: np.ndarray) -> np.ndarray:
         mid, half = self._mid_half(key)
         return ((np.asarray(x, dtype=np.float32) - mid) / half).astype(np.float32)
