@@ -45,9 +45,19 @@ def _sim(req: DriverRequest) -> tuple[Robot, Microphone]:
     if req.obj is None:
         raise ConfigError("--driver sim needs --object SPEC (a catalogue name or key=value geometry)")
     n_mics = req.config.get("n_mics", 2)
-    if not isinstance(n_mics, int):
+    if not isinstance(n_mics, int) or isinstance(n_mics, bool):
         raise ConfigError(f"--driver-config: n_mics={n_mics!r}; expected an integer 1..8")
-    return make_sim_driver(req.obj, seed=req.seed, placement=req.placement, n_mics=n_mics)
+    pace = req.config.get("pace")
+    if pace is not None and (isinstance(pace, bool) or not isinstance(pace, (int, float)) or not pace > 0
+                             or pace == float("inf")):
+        raise ConfigError(f"--driver-config: pace={pace!r}; expected a positive number (times real time, "
+                          "e.g. 1 for a live robot's pace)")
+    unknown = sorted(set(req.config) - {"n_mics", "pace", "strict_eps"})
+    if unknown:
+        raise ConfigError(f"--driver-config: unknown key(s) {', '.join(unknown)} for --driver sim; "
+                          "expected n_mics, pace")
+    return make_sim_driver(req.obj, seed=req.seed, placement=req.placement, n_mics=n_mics,
+                           pace=None if pace is None else float(pace))
 
 
 def _franky(req: DriverRequest) -> tuple[Robot, Microphone]:

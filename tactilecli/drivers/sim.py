@@ -15,6 +15,7 @@ an exact inverse kinematics (the dataset does not use them; the franky driver pu
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -148,11 +149,15 @@ class SimRobot:
 
     name = "sim"
 
-    def __init__(self, world: _World, *, max_speed_m_s: float = 1.0) -> None:
+    def __init__(self, world: _World, *, max_speed_m_s: float = 1.0, pace: float | None = None) -> None:
         self._w = world
         self._connected = False
         self._stopped = False
         self.max_speed_m_s = max_speed_m_s
+        # at most `pace` x real time (None: as fast as the model runs); the virtual clock is kept,
+        # only the publishing waits, so a paced recording is byte-identical to an unpaced one
+        self.pace = pace
+        self._pace_origin: tuple[float, int] | None = None
         obj, pl = world.obj, world.placement
         self._tcp_above_bottom = obj.height_m - min(pl.grasp_depth_m, 0.5 * obj.height_m)
         R0 = np.diag([1.0, -1.0, -1.0])  # gripper pointing down
@@ -213,6 +218,8 @@ class SimRobot:
         for k, t in enumerate(stamps):
             if self._stopped:
                 raise KeyboardInterrupt
+            if self.pace is not None:
+                self._wait_for(t)
             w.clock_ns = t
             f = wr[k]
             v = tw[k]
@@ -230,6 +237,17 @@ class SimRobot:
 
     def close(self) -> None:
         self._connected = False
+
+    def _wait_for(self, t_ns: int) -> None:
+        """Sleep until virtual time ``t_ns`` is due at ``pace`` x real time."""
+        now = time.monotonic()
+        if self._pace_origin is None:
+            self._pace_origin = (now, t_ns)
+            return
+        wall0, virt0 = self._pace_origin
+        ahead = (t_ns - virt0) / 1e9 / float(self.pace) - (now - wall0)  # type: ignore[arg-type]
+        if ahead > 0:
+            time.sleep(ahead)
 
     def facts(self) -> Mapping[str, str]:
         return {"driver": "sim", "robot": "simulated FR3 (tactilecli world)", "motion_rate_hz": str(MOTION_RATE)}
@@ -358,10 +376,16 @@ class SimMicrophone:
 
 
 def make_sim_driver(obj: ObjectSpec, *, seed: int = 0, placement: Placement | None = None, n_mics: int = 2,
-                    sample_rate: int = 44100) -> tuple[SimRobot, SimMicrophone]:
-    """A simulated robot and microphone pair sharing one world (object, placement, seed)."""
+                    sample_rate: int = 44100, pace: float | None = None) -> tuple[SimRobot, SimMicrophone]:
+    """A simulated robot and microphone pair sharing one world (object, placement, seed).
+
+    ``pace``: publish at most this many times real time (1.0 is a live robot's pace, for trying
+    `listen` or a live decoder against the simulator); None runs as fast as the model does.
+    """
     if n_mics < 1 or n_mics > 8:
         raise DriverError(f"sim: n_mics={n_mics}; expected 1..8")
+    if pace is not None and not (math.isfinite(pace) and pace > 0):
+        raise DriverError(f"sim: pace={pace}; expected a positive number (times real time)")
     pl = placement or Placement("default", 0.5, 0.0, 0.025, 0.3)
     world = _World(obj, pl, seed, n_mics, sample_rate)
-    return SimRobot(world), SimMicrophone(world)
+    return SimRobot(world, pace=pace), SimMicrophone(world)

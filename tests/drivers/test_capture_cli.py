@@ -27,8 +27,13 @@ def cli(*args: str, timeout: float = 300) -> subprocess.CompletedProcess[str]:
 
 def _capture_then(sig: signal.Signals, out: Path) -> tuple[int, str]:
     """Start a paper-length sim capture, send ``sig`` once a few MB are on disk, wait for exit."""
+    # paced at 20x real time, the 222 s trial lasts at least 11 s however fast the machine is, so
+    # the signal always falls inside it
+    paced = out.parent / "paced.json"
+    paced.write_text('{"pace": 20}')
     proc = subprocess.Popen([*CLI, "capture", "--object", "jar-01", "--seed", "5", "--preset", "paper",
-                             "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
+                             "--driver-config", str(paced), "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
     try:
         deadline = time.monotonic() + 240
         while time.monotonic() < deadline and not (out.exists() and out.stat().st_size > 2_500_000):

@@ -135,7 +135,7 @@ KILL_SCRIPT = """
 import sys
 from tactilecli.drivers.trials import capture_trial
 from tactilecli.world.objects import parse_spec
-capture_trial(parse_spec("jar-01:liquid-half"), sys.argv[1], seed=2, preset="paper")
+capture_trial(parse_spec("jar-01:liquid-half"), sys.argv[1], seed=2, preset="paper", config={"pace": 20})
 """
 
 
@@ -228,3 +228,26 @@ def test_a_failed_capture_keeps_its_error_when_the_clock_fails_too(tmp_path: Pat
         capture(robot, mic, make_schedule(1, options="small"), tmp_path / "f.mcap", metadata={}, observers=[fail])
     end = read_recording(tmp_path / "f.mcap").metadata["tactilecli.trial_end"]
     assert end["status"] == "failed" and "link lost" in end["reason"]
+
+
+def test_pace_holds_the_sim_to_a_multiple_of_real_time_and_keeps_the_bytes(tmp_path: Path) -> None:
+    obj = parse_spec(OBJ)
+    free = capture_trial(obj, tmp_path / "free.mcap", seed=3, eps="tap_table", preset="small")
+    t0 = time.monotonic()
+    paced = capture_trial(obj, tmp_path / "paced.mcap", seed=3, eps="tap_table", preset="small",
+                          config={"pace": 4.0})
+    wall = time.monotonic() - t0
+    dur = make_schedule(3, eps="tap_table", options="small").duration_s
+    assert wall >= dur / 4.0 * 0.95  # never ahead of 4x real time (the first stamp starts the clock)
+    assert sha(free) == sha(paced)  # pacing waits; it changes no byte
+
+
+@pytest.mark.parametrize("bad", [0, -1, "fast", True, float("inf")])
+def test_pace_must_be_a_positive_number(bad: object) -> None:
+    with pytest.raises(ConfigError, match="pace="):
+        make_driver("sim", DriverRequest(parse_spec(OBJ), config={"pace": bad}))
+
+
+def test_sim_driver_config_names_unknown_keys() -> None:
+    with pytest.raises(ConfigError, match="unknown key.*n_mic\\b.*expected n_mics, pace"):
+        make_driver("sim", DriverRequest(parse_spec(OBJ), config={"n_mic": 2}))
