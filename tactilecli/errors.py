@@ -17,8 +17,15 @@ __all__ = [
     "RecordingError",
     "SafetyError",
     "TactileError",
+    "Terminated",
     "TopicMapError",
 ]
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (``kill``, a job scheduler's stop, a container shutdown), raised in the main thread
+    by the CLI's handler. It is a ``KeyboardInterrupt``, so every path that finalises a file on
+    Ctrl-C finalises it on SIGTERM too; the CLI exits 143 (128 + 15)."""
 
 
 class TactileError(Exception):

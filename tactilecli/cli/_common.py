@@ -13,6 +13,9 @@ Conventions (see docs/architecture.md):
   SIGINT raises ``KeyboardInterrupt`` and switches SIGINT off for the rest of the process, so a
   second Ctrl-C during clean-up (workers terminated, staging removed; see
   :mod:`tactilecli.parallel`) is ignored instead of giving a traceback.
+- SIGTERM is handled the same way and exits 143: the first raises
+  :class:`~tactilecli.errors.Terminated` (a ``KeyboardInterrupt``), later ones are ignored. Only
+  SIGKILL ends a command without its clean-up.
 """
 
 from __future__ import annotations
@@ -32,7 +35,7 @@ import typer
 from rich.console import Console
 from rich.markup import escape
 
-from tactilecli.errors import TactileError
+from tactilecli.errors import TactileError, Terminated
 
 __all__ = ["STATE", "cli_command", "console", "emit_json", "lazy_progress", "progress_bar", "to_jsonable"]
 
@@ -55,6 +58,13 @@ def _interrupt_once(signum: int, frame: Any) -> None:
     raise KeyboardInterrupt
 
 
+def _terminate_once(signum: int, frame: Any) -> None:
+    """The first SIGTERM: ignore every later SIGTERM and SIGINT, then stop the command."""
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    raise Terminated
+
+
 def cli_command(fn: F) -> F:
     """Wrap a Typer command so that toolkit errors become one clear line and exit code 1.
 
@@ -65,6 +75,7 @@ def cli_command(fn: F) -> F:
     def wrapper(*args: Any, **kwargs: Any) -> Any:
         in_main = threading.current_thread() is threading.main_thread()
         previous = signal.signal(signal.SIGINT, _interrupt_once) if in_main else None
+        previous_term = signal.signal(signal.SIGTERM, _terminate_once) if in_main else None
         try:
             return fn(*args, **kwargs)
         except TactileError as exc:
@@ -72,6 +83,10 @@ def cli_command(fn: F) -> F:
                 console.print_exception()
             console.print(f"[bold red]error:[/] {escape(str(exc))}", markup=True, soft_wrap=True)
             raise typer.Exit(1) from None
+        except Terminated:
+            previous = previous_term = signal.SIG_IGN if in_main else None  # off until the process exits
+            console.print("[yellow]terminated[/]")
+            raise typer.Exit(143) from None
         except KeyboardInterrupt:
             previous = signal.SIG_IGN if in_main else None  # stays off until the process exits
             console.print("[yellow]interrupted[/]")
@@ -79,6 +94,8 @@ def cli_command(fn: F) -> F:
         finally:
             if previous is not None:
                 signal.signal(signal.SIGINT, previous)
+            if previous_term is not None:
+                signal.signal(signal.SIGTERM, previous_term)
 
     return wrapper  # type: ignore[return-value]
 

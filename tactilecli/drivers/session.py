@@ -23,7 +23,7 @@ from typing import Any
 
 from tactilecli.drivers.base import Microphone, Procedure, Robot
 from tactilecli.drivers.schedule import Schedule, schedule_from_procedures
-from tactilecli.errors import RecordingError
+from tactilecli.errors import RecordingError, Terminated
 from tactilecli.labels import TRANSIT
 from tactilecli.recording import TOPICS, RecordingWriter
 
@@ -176,7 +176,9 @@ def _end_record(writer: RecordingWriter, status: str, done: int, total: int, cur
               "procedures_total": str(total)}
     if current is not None:
         record["stopped_in"] = f"{current.ep} #{current.index}"
-    if isinstance(exc, KeyboardInterrupt):
+    if isinstance(exc, Terminated):
+        record["reason"] = "interrupted (SIGTERM)"
+    elif isinstance(exc, KeyboardInterrupt):
         record["reason"] = "interrupted (Ctrl-C / SIGINT)"
     elif exc is not None:
         record["reason"] = f"{type(exc).__name__}: {exc}"[:500]

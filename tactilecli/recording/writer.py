@@ -20,9 +20,12 @@ a second. Output is deterministic: same calls, same bytes.
 from __future__ import annotations
 
 import json
+import signal
 import struct
+import threading
 import zlib
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 from types import TracebackType
 from typing import Any, BinaryIO
@@ -59,14 +62,46 @@ _CDR_LE = _cdr.CDR_LE
 
 
 class _Chunk:
-    __slots__ = ("buf", "size", "start", "end", "flat")
+    __slots__ = ("items", "size", "start", "end")
 
     def __init__(self) -> None:
-        self.buf: list[bytes] = []
+        # (channel, log time, record) per message: one list append commits a message, so an
+        # interrupt between two statements of _add cannot leave a record without its index entry
+        self.items: list[tuple[int, int, bytes]] = []
         self.size = 0
         self.start = -1
         self.end = -1
-        self.flat: list[int] = []  # [channel, log time, offset] per message, flattened
+
+
+_HELD = (signal.SIGINT, signal.SIGTERM)
+
+
+@contextmanager
+def _signals_held() -> Iterator[None]:
+    """Hold SIGINT and SIGTERM while the file moves between two consistent states (a chunk and
+    its indexes, a metadata record and its index, the summary), then deliver the first one held
+    to the handler that was installed. In another thread than the main one, signals cannot reach
+    Python code there, so nothing is needed."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    held: list[int] = []
+
+    def hold(signum: int, frame: Any) -> None:
+        held.append(signum)
+
+    saved = {s: signal.signal(s, hold) for s in _HELD}
+    try:
+        yield
+    finally:
+        for s, h in saved.items():
+            signal.signal(s, h if h is not None else signal.SIG_DFL)
+        if held:
+            s, h = held[0], saved[held[0]]
+            if callable(h):
+                h(s, None)
+            elif h in (signal.SIG_DFL, None):
+                signal.raise_signal(s)
 
 
 class RecordingWriter:
@@ -162,6 +197,10 @@ class RecordingWriter:
                 raise RecordingError(f"topic {topic}: already has type {found[1]}, cannot write {msgtype}")
             return found[0]
         self._check_open()
+        with _signals_held():  # a schema or channel record is written with its table entry
+            return self._new_channel(topic, msgtype, msgdef)
+
+    def _new_channel(self, topic: str, msgtype: str, msgdef: str | None) -> int:
         schema = self._schemas.get(msgtype)
         if schema is None:
             if msgdef is None:
@@ -195,26 +234,32 @@ class RecordingWriter:
             self._flush_audio_info(t_ns)
         c = self._chunk
         start = c.start
-        if start < 0:
-            c.start = c.end = t_ns
-        elif t_ns >= start + self._chunk_ns or t_ns < start - self._chunk_ns or c.size >= self._max_bytes:
+        if c.items and (t_ns >= start + self._chunk_ns or t_ns < start - self._chunk_ns or c.size >= self._max_bytes):
             self._close_chunk()
             c = self._chunk
-            c.start = c.end = t_ns
-        else:
-            if t_ns < start:
-                c.start = t_ns
-            if t_ns > c.end:
-                c.end = t_ns
-        c.flat += (cid, t_ns, c.size)
-        c.buf.append(record)
+        c.items.append((cid, t_ns, record))  # the message is in the chunk from here on
+        if c.start < 0 or t_ns < c.start:
+            c.start = t_ns
+        if t_ns > c.end:
+            c.end = t_ns
         c.size += len(record)
 
     def _close_chunk(self) -> None:
         c = self._chunk
-        if not c.buf:
+        if not c.items:
             return
-        records = b"".join(c.buf)
+        with _signals_held():
+            self._write_chunk(c)
+            self._chunk = _Chunk()
+
+    def _write_chunk(self, c: _Chunk) -> None:
+        cid_list, t_list, rec_list = zip(*c.items)
+        records = b"".join(rec_list)
+        times = np.array(t_list, dtype=np.uint64)
+        c.start, c.end = int(times.min()), int(times.max())  # exact even if an interrupt cut _add
+        lengths = np.fromiter(map(len, rec_list), dtype=np.uint64, count=len(rec_list))
+        offsets_in = np.zeros(len(rec_list), dtype=np.uint64)
+        np.cumsum(lengths[:-1], out=offsets_in[1:])
         compressed = self._compress(records)
         comp = "" if self.compression == "none" else self.compression
         body = (
@@ -228,16 +273,16 @@ class RecordingWriter:
         chunk_len = self._pos - chunk_start
         index_start = self._pos
         offsets: dict[int, int] = {}
-        flat = np.array(c.flat, dtype=np.uint64).reshape(-1, 3)
-        cids = flat[:, 0]
+        cids = np.array(cid_list, dtype=np.uint64)
+        pairs_all = np.stack([times, offsets_in], axis=1)
         for cid in np.unique(cids).tolist():
-            pairs = flat[cids == cid, 1:]
+            pairs = pairs_all[cids == cid]
             order = np.argsort(pairs[:, 0], kind="stable")
             entries = pairs[order].astype("<u8").tobytes()
             offsets[cid] = self._pos
             self._emit(pack_record(OP.MESSAGE_INDEX, struct.pack("<HI", cid, len(entries)) + entries))
             self._counts[cid] += pairs.shape[0]
-        self._n_messages += flat.shape[0]
+        self._n_messages += len(rec_list)
         offs = b"".join(struct.pack("<HQ", k, v) for k, v in offsets.items())
         self._chunk_indexes.append(
             pack_record(
@@ -254,7 +299,6 @@ class RecordingWriter:
         self._t_max = max(self._t_max, c.end)
         assert self._f is not None
         self._f.flush()
-        self._chunk = _Chunk()
 
     def _time(self, t_ns: Any) -> tuple[int, int, int]:
         t = int(t_ns)
@@ -305,7 +349,7 @@ class RecordingWriter:
     @property
     def last_stamp_ns(self) -> int | None:
         """The latest log time written so far (None before the first message)."""
-        last = max(self._t_max, self._chunk.end)
+        last = max(self._t_max, max((t for _, t, _ in self._chunk.items), default=-1))
         return None if last < 0 else last
 
     def _role(self, role: str) -> int:
@@ -329,13 +373,14 @@ class RecordingWriter:
             )
         if name.startswith("tactilecli."):
             validate_metadata(name, data)
-        start = self._pos
-        self._emit(pack_record(OP.METADATA, pack_str(name) + pack_map_str(data)))
-        self._metadata_indexes.append(
-            pack_record(OP.METADATA_INDEX, struct.pack("<QQ", start, self._pos - start) + pack_str(name))
-        )
-        assert self._f is not None
-        self._f.flush()
+        with _signals_held():
+            start = self._pos
+            self._emit(pack_record(OP.METADATA, pack_str(name) + pack_map_str(data)))
+            self._metadata_indexes.append(
+                pack_record(OP.METADATA_INDEX, struct.pack("<QQ", start, self._pos - start) + pack_str(name))
+            )
+            assert self._f is not None
+            self._f.flush()
 
     def write_audio_info(
         self,
@@ -647,51 +692,56 @@ class RecordingWriter:
         finally:
             self._closed = True
         try:
-            self._close_chunk()
-            self._emit(pack_record(OP.DATA_END, struct.pack("<I", self._crc)))
-            summary_start = self._pos
-            self._crc_summary_from = self._pos
-            self._crc = 0
-            groups: list[tuple[int, int, int]] = []
-
-            def group(opcode: int, records: list[bytes]) -> None:
-                if records:
-                    start = self._pos
-                    for r in records:
-                        self._emit(r)
-                    groups.append((opcode, start, self._pos - start))
-
-            group(OP.SCHEMA, [s[1] for s in sorted(self._schemas.values())])
-            group(OP.CHANNEL, [c[2] for c in sorted(self._channels.values())])
-            counts = b"".join(struct.pack("<HQ", cid, n) for cid, n in sorted(self._counts.items()))
-            stats = (
-                struct.pack(
-                    "<QHIIII",
-                    self._n_messages,
-                    len(self._schemas),
-                    len(self._channels),
-                    0,
-                    len(self._metadata_indexes),
-                    len(self._chunk_indexes),
-                )
-                + struct.pack("<QQ", max(self._t_min, 0), max(self._t_max, 0))
-                + struct.pack("<I", len(counts))
-                + counts
-            )
-            group(OP.STATISTICS, [pack_record(OP.STATISTICS, stats)])
-            group(OP.CHUNK_INDEX, self._chunk_indexes)
-            group(OP.METADATA_INDEX, self._metadata_indexes)
-            offset_start = self._pos
-            for opcode, start, length in groups:
-                self._emit(pack_record(OP.SUMMARY_OFFSET, struct.pack("<BQQ", opcode, start, length)))
-            # summary_crc covers the summary section up to and including the footer's offset fields.
-            footer_head = struct.pack("<BQQQ", OP.FOOTER, 20, summary_start, offset_start)
-            crc = zlib.crc32(footer_head, self._summary_crc(summary_start))
-            self._emit(footer_head + struct.pack("<I", crc) + MAGIC)
+            with _signals_held():
+                self._write_summary()
         finally:
             if self._f is not None:
                 self._f.close()
                 self._f = None
+
+    def _write_summary(self) -> None:
+        """The last chunk, DataEnd, the summary section and the footer."""
+        self._close_chunk()
+        self._emit(pack_record(OP.DATA_END, struct.pack("<I", self._crc)))
+        summary_start = self._pos
+        self._crc_summary_from = self._pos
+        self._crc = 0
+        groups: list[tuple[int, int, int]] = []
+
+        def group(opcode: int, records: list[bytes]) -> None:
+            if records:
+                start = self._pos
+                for r in records:
+                    self._emit(r)
+                groups.append((opcode, start, self._pos - start))
+
+        group(OP.SCHEMA, [s[1] for s in sorted(self._schemas.values())])
+        group(OP.CHANNEL, [c[2] for c in sorted(self._channels.values())])
+        counts = b"".join(struct.pack("<HQ", cid, n) for cid, n in sorted(self._counts.items()))
+        stats = (
+            struct.pack(
+                "<QHIIII",
+                self._n_messages,
+                len(self._schemas),
+                len(self._channels),
+                0,
+                len(self._metadata_indexes),
+                len(self._chunk_indexes),
+            )
+            + struct.pack("<QQ", max(self._t_min, 0), max(self._t_max, 0))
+            + struct.pack("<I", len(counts))
+            + counts
+        )
+        group(OP.STATISTICS, [pack_record(OP.STATISTICS, stats)])
+        group(OP.CHUNK_INDEX, self._chunk_indexes)
+        group(OP.METADATA_INDEX, self._metadata_indexes)
+        offset_start = self._pos
+        for opcode, start, length in groups:
+            self._emit(pack_record(OP.SUMMARY_OFFSET, struct.pack("<BQQ", opcode, start, length)))
+        # summary_crc covers the summary section up to and including the footer's offset fields.
+        footer_head = struct.pack("<BQQQ", OP.FOOTER, 20, summary_start, offset_start)
+        crc = zlib.crc32(footer_head, self._summary_crc(summary_start))
+        self._emit(footer_head + struct.pack("<I", crc) + MAGIC)
 
     def _summary_crc(self, summary_start: int) -> int:
         # _emit has accumulated the CRC of everything written since it was reset at summary_start.

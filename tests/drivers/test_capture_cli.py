@@ -89,6 +89,18 @@ def test_sigint_writes_an_interrupted_end_record_and_ingest_skips_it(complete: P
     assert json.loads(more.stdout)["n_trials"] == 2 and "ingested (--include-interrupted)" in more.stderr
 
 
+def test_sigterm_finalises_like_ctrl_c_and_says_so(tmp_path: Path) -> None:
+    out = tmp_path / "term.mcap"
+    rc, err = _capture_then(signal.SIGTERM, out)
+    assert rc == 143, err[-2000:]
+    assert "Traceback" not in err and "terminated" in err
+    rec = read_recording(out)
+    assert rec.warnings == ()
+    end = rec.metadata["tactilecli.trial_end"]
+    assert end["status"] == "interrupted" and end["reason"] == "interrupted (SIGTERM)"
+    assert int(end["procedures_done"]) < int(end["procedures_total"])
+
+
 def test_sigkill_leaves_no_end_record_and_inspect_says_so(tmp_path: Path) -> None:
     out = tmp_path / "killed.mcap"
     rc, _err = _capture_then(signal.SIGKILL, out)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import signal
 from pathlib import Path
 
 import numpy as np
@@ -140,6 +141,59 @@ def test_exit_on_exception_still_finalises(tmp_path: Path) -> None:
     with path.open("rb") as f:
         summary = make_reader(f).get_summary()
     assert summary is not None and summary.statistics.message_count == 1
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_inside_a_chunk_write_waits_for_the_chunk(tmp_path: Path, signum: int,
+                                                           monkeypatch: pytest.MonkeyPatch) -> None:
+    """A Ctrl-C (or SIGTERM) that arrives while a chunk, its message indexes and its chunk index
+    are being written is delivered once they are all on disk, so the finalised file needs no
+    recovery and holds every message written before it."""
+    path = tmp_path / "sig.mcap"
+
+    class Stop(BaseException):
+        pass
+
+    def stop(sig: int, frame: object) -> None:
+        raise Stop
+
+    previous = signal.signal(signal.SIGTERM, stop)
+    previous_int = signal.signal(signal.SIGINT, stop)
+    try:
+        w = RecordingWriter(path, chunk_seconds=0.5)
+        emit = w._emit
+        calls = {"n": 0, "in_chunk": False}
+
+        def emit_then_signal(data: bytes) -> None:
+            emit(data)
+            calls["n"] += 1
+            if data[:1] == b"\x06" and not calls["in_chunk"]:  # the first Chunk record (opcode 6)
+                calls["in_chunk"] = True
+                signal.raise_signal(signum)
+
+        monkeypatch.setattr(w, "_emit", emit_then_signal)
+        written = 0
+        with pytest.raises(Stop):
+            for k in range(400):  # 4 s at 100 Hz: the first chunk closes at 0.5 s
+                w.write_wrench(1_000_000_000 + k * 10_000_000, (k, 0, 0), (0, 0, 0))
+                written += 1
+        assert calls["in_chunk"]
+        w.close()
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        signal.signal(signal.SIGINT, previous_int)
+    with path.open("rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()], validate_crcs=True)
+        summary = reader.get_summary()
+        assert summary is not None and summary.statistics.message_count == written
+        xs = [m.wrench.force.x for _s, _c, _m, m in reader.iter_decoded_messages(log_time_order=True)]
+    assert xs == list(range(written))  # each message once, none lost or repeated
+    from mcap.records import Chunk
+    from mcap.stream_reader import StreamReader
+
+    with path.open("rb") as f:  # every chunk once in the data section, each indexed
+        chunks = sum(isinstance(r, Chunk) for r in StreamReader(f, emit_chunks=True, validate_crcs=True).records)
+    assert chunks == len(summary.chunk_indexes)
 
 
 @pytest.mark.parametrize(
