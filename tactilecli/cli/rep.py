@@ -38,6 +38,7 @@ class Suite(str, Enum):
     selection = "selection"
     ce = "ce"
     vocab = "vocab"
+    all = "all"
 
 
 @contextmanager
@@ -240,26 +241,40 @@ def embed_cmd(
 
 @cli_command
 def experiment_cmd(
-    suite: Annotated[Suite, typer.Argument(metavar="SUITE", help="full | modality | selection | ce | vocab.", show_default=False)],
+    suite: Annotated[Suite, typer.Argument(metavar="SUITE", help="full | modality | selection | ce | vocab, or all "
+                                           "(every suite, each distinct configuration trained once).",
+                                           show_default=False)],
     dataset: DatasetArg,
     out: Annotated[Path, typer.Option("--out", "-o", help="Experiment folder (experiment.json, table.md, runs/).")],
     seeds: Annotated[str, typer.Option("--seeds", help="Seeds, e.g. 0-7 or 0,3.")] = "0-7",
     preset: Annotated[Preset, typer.Option("--preset", help="Training preset of every run. " + PRESET_HELP)] = Preset.cpu,
     epochs: Annotated[int | None, typer.Option("--epochs", min=1, help="Override the preset's epochs.")] = None,
     jobs: Annotated[int, typer.Option("--jobs", "-j", min=1, help="Runs trained in parallel (threads split between them).")] = 1,
+    settings: Annotated[list[str] | None, typer.Option(
+        "--set", metavar="FIELD=VALUE",
+        help="A model or training field for every run, repeatable (as train-rep --set); a variant's own "
+             "settings win.")] = None,
     json_out: JsonOpt = False,
 ) -> None:
     """One of the paper's experiments over several seeds: per-seed metrics and a mean ± std table."""
-    from tactilecli.evaluate import run_experiment
+    from tactilecli.evaluate import run_experiment, run_suites
 
-    overrides = {"epochs": epochs} if epochs is not None else None
+    overrides = _parse_settings(settings or [])
+    if epochs is not None:
+        overrides["epochs"] = epochs
     with _bar(f"experiment {suite.value}", json_out) as cb:
-        doc = run_experiment(suite.value, dataset, out, seeds=seeds, preset=preset.value, jobs=jobs, on_progress=cb,
-                             overrides=overrides)
+        if suite is Suite.all:
+            docs = run_suites(dataset, out, seeds=seeds, preset=preset.value, jobs=jobs, on_progress=cb,
+                              overrides=overrides or None)
+        else:
+            docs = {suite.value: run_experiment(suite.value, dataset, out, seeds=seeds, preset=preset.value, jobs=jobs,
+                                                on_progress=cb, overrides=overrides or None)}
     if json_out:
-        emit_json(doc)
+        emit_json(docs if suite is Suite.all else docs[suite.value])
         return
-    console.print((Path(out) / "table.md").read_text())
+    for name in docs:
+        folder = Path(out) / name if suite is Suite.all else Path(out)
+        console.print((folder / "table.md").read_text())
     console.print(f"experiment: [bold]{out}[/]")
 
 

@@ -14,6 +14,7 @@ _EXPORTS: dict[str, str] = {
     "evaluate": "tactilecli.evaluate.inference",
     "parse_seeds": "tactilecli.evaluate.experiment",
     "run_experiment": "tactilecli.evaluate.experiment",
+    "run_suites": "tactilecli.evaluate.experiment",
     "summarise": "tactilecli.evaluate.experiment",
     "table_markdown": "tactilecli.evaluate.experiment",
 }

@@ -14,10 +14,18 @@ Suites (paper tables ``rep-ablation`` and ``multiseed``, Appendix B ``open-vocab
 Layout: ``DIR/experiment.json``, ``DIR/table.md``, ``DIR/runs/<variant>/seed<k>/`` (a RUN each).
 A suite is resumable: a seed whose run and evaluations exist is read back, not retrained; a
 killed run is continued with ``resume``.
+
+``run_suites`` (``tactilecli experiment all``) runs every suite at once and trains each distinct
+configuration once (the full model is also the modality suite's "all three", the selection
+suite's top-K and the CE suite's "ours"): ``DIR/runs/<suite>-<variant>/seed<k>/`` and one
+``DIR/<suite>/experiment.json`` + ``table.md`` per suite, whose ``run`` fields point at the
+shared runs. Runs go seed by seed (every configuration's seed 0 first), so a stopped set has
+whole seeds of every table.
 """
 
 from __future__ import annotations
 
+import json
 import os
 from collections.abc import Callable, Sequence
 from concurrent.futures import as_completed
@@ -33,7 +41,8 @@ from tactilecli.labels import AXES
 from tactilecli.seeds import parse_seeds
 from tactilecli.train.checkpoint import read_json, write_json
 
-__all__ = ["SUITES", "Variant", "parse_seeds", "run_experiment", "summarise", "table_markdown"]
+__all__ = ["SUITES", "SUITE_ORDER", "Variant", "parse_seeds", "run_experiment", "run_suites", "summarise",
+           "table_markdown"]
 
 ProgressFn = Callable[[int, int | None, str], None]
 
@@ -57,8 +66,11 @@ SUITES: dict[str, list[Variant]] = {
     "full": [Variant("full", "Ours (all modalities, top-K)", {**_TOPK, **_ALL})],
     "modality": [
         Variant("vibro", "Vibrotactile only", {**_TOPK, "model.modalities": ["vibro"]}),
+        Variant("force", "Force only", {**_TOPK, "model.modalities": ["force"]}),
+        Variant("velocity", "Velocity only", {**_TOPK, "model.modalities": ["velocity"]}),
         Variant("vibro_force", "Vibrotactile + force", {**_TOPK, "model.modalities": ["vibro", "force"]}),
         Variant("vibro_velocity", "Vibrotactile + velocity", {**_TOPK, "model.modalities": ["vibro", "velocity"]}),
+        Variant("force_velocity", "Force + velocity", {**_TOPK, "model.modalities": ["force", "velocity"]}),
         Variant("all", "Ours (all modalities, top-K)", {**_TOPK, **_ALL}),
     ],
     "selection": [
@@ -81,6 +93,8 @@ SUITES: dict[str, list[Variant]] = {
 }
 
 _EVAL_SPLITS = ("seen", "unseen")
+#: ``experiment all``: the suites in the order their first seeds pay off
+SUITE_ORDER = ("full", "ce", "selection", "modality", "vocab")
 
 
 def _one(args: tuple[str, str, str, int, dict[str, Any], list[str], list[str | None], int]) -> tuple[str, int, dict[str, Any]]:
@@ -158,6 +172,77 @@ def table_markdown(doc: dict[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _check_args(seeds: Sequence[int] | str, jobs: int) -> list[int]:
+    seed_list = parse_seeds(seeds) if isinstance(seeds, str) else sorted(set(int(s) for s in seeds))
+    if not seed_list:
+        raise ConfigError("--seeds: expected at least one seed")
+    if jobs < 1:
+        raise ConfigError(f"--jobs {jobs}: expected >= 1")
+    return seed_list
+
+
+def _eval_splits(ds: Dataset) -> list[str]:
+    splits = [s for s in _EVAL_SPLITS if s in ds.splits]
+    if not splits:
+        raise ConfigError(f"{ds.path}: no seen or unseen split to evaluate (splits: {', '.join(ds.splits)})")
+    return splits
+
+
+def _execute(tasks: list[tuple[Any, ...]], jobs: int, runs_root: Path, label: str,
+             on_progress: ProgressFn | None) -> dict[tuple[str, int], dict[str, Any]]:
+    """Run ``tasks`` (arguments of ``_one``) in order, ``jobs`` at a time; results by (run dir, seed)."""
+    results: dict[tuple[str, int], dict[str, Any]] = {}
+    done = 0
+    total = len(tasks)
+    if on_progress:
+        on_progress(0, total, f"{label}: {total} run(s)")
+    if jobs == 1:
+        for t in tasks:
+            run_dir, seed, res = _one(t)
+            results[(run_dir, seed)] = res
+            done += 1
+            if on_progress:
+                on_progress(done, total, f"{Path(run_dir).parent.name} seed {seed}")
+        return results
+    from tactilecli.parallel import worker_pool
+
+    try:
+        with worker_pool(jobs) as pool:  # on an error or Ctrl-C: cancels the rest, terminates workers
+            futures = [pool.submit(_one, t) for t in tasks]
+            for fut in as_completed(futures):
+                run_dir, seed, res = fut.result()
+                results[(run_dir, seed)] = res
+                done += 1
+                if on_progress:
+                    on_progress(done, total, f"{Path(run_dir).parent.name} seed {seed}")
+    except BaseException:  # a worker killed mid-write leaves a <file>.partial-<pid>; its run resumes
+        if runs_root.is_dir():
+            for p in runs_root.rglob("*.partial*"):
+                if p.is_file():
+                    p.unlink(missing_ok=True)
+        raise
+    return results
+
+
+def _suite_doc(suite: str, variants: list[Variant], run_of: dict[str, Path], out: Path, ds: Dataset,
+               seed_list: list[int], splits: list[str], preset: str, overrides: dict[str, Any] | None,
+               results: dict[tuple[str, int], dict[str, Any]]) -> dict[str, Any]:
+    """Write ``out/experiment.json`` and ``out/table.md`` of one suite; ``run_of[variant]`` is its run folder."""
+    doc_variants = []
+    for v in variants:
+        run = run_of[v.name]
+        per_seed = {str(seed): results[(str(run / f"seed{seed}"), seed)][str(v.vocab)] for seed in seed_list}
+        doc_variants.append({"name": v.name, "label": v.label, "run": os.path.relpath(run, out), "vocab": v.vocab,
+                             "overrides": {**(overrides or {}), **v.overrides},
+                             "per_seed": per_seed, "summary": summarise(per_seed)})
+    doc = {"kind": "experiment", "suite": suite, "preset": preset, "dataset": str(ds.path), "seeds": seed_list,
+           "splits": splits, "variants": doc_variants}
+    out.mkdir(parents=True, exist_ok=True)
+    write_json(out / "experiment.json", doc)
+    (out / "table.md").write_text(table_markdown(doc))
+    return doc
+
+
 def run_experiment(
     suite: str,
     dataset: Dataset | str | os.PathLike[str],
@@ -171,16 +256,10 @@ def run_experiment(
 ) -> dict[str, Any]:
     """Train every variant of ``suite`` for every seed, score seen/unseen, write the tables."""
     if suite not in SUITES:
-        raise ConfigError(f"experiment {suite!r}: expected one of {', '.join(SUITES)}")
-    seed_list = parse_seeds(seeds) if isinstance(seeds, str) else sorted(set(int(s) for s in seeds))
-    if not seed_list:
-        raise ConfigError("--seeds: expected at least one seed")
-    if jobs < 1:
-        raise ConfigError(f"--jobs {jobs}: expected >= 1")
+        raise ConfigError(f"experiment {suite!r}: expected one of {', '.join(SUITES)}, all")
+    seed_list = _check_args(seeds, jobs)
     ds = dataset if isinstance(dataset, Dataset) else open_dataset(dataset)
-    splits = [s for s in _EVAL_SPLITS if s in ds.splits]
-    if not splits:
-        raise ConfigError(f"{ds.path}: no seen or unseen split to evaluate (splits: {', '.join(ds.splits)})")
+    splits = _eval_splits(ds)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     variants = SUITES[suite]
@@ -195,44 +274,53 @@ def run_experiment(
         (str(ds.path), str(out / "runs" / key / f"seed{seed}"), preset, seed, ov, splits, vocabs, threads if jobs > 1 else 0)
         for key, (ov, vocabs) in runs.items() for seed in seed_list
     ]
-    results: dict[tuple[str, int], dict[str, Any]] = {}
-    done = 0
-    total = len(tasks)
-    if on_progress:
-        on_progress(0, total, f"{suite}: {total} run(s)")
-    if jobs == 1:
-        for t in tasks:
-            run_dir, seed, res = _one(t)
-            results[(run_dir, seed)] = res
-            done += 1
-            if on_progress:
-                on_progress(done, total, f"{Path(run_dir).parent.name} seed {seed}")
-    else:
-        from tactilecli.parallel import worker_pool
+    results = _execute(tasks, jobs, out / "runs", suite, on_progress)
+    run_of = {v.name: out / "runs" / (v.train_as or v.name) for v in variants}
+    return _suite_doc(suite, variants, run_of, out, ds, seed_list, splits, preset, overrides, results)
 
-        try:
-            with worker_pool(jobs) as pool:  # on an error or Ctrl-C: cancels the rest, terminates workers
-                futures = [pool.submit(_one, t) for t in tasks]
-                for fut in as_completed(futures):
-                    run_dir, seed, res = fut.result()
-                    results[(run_dir, seed)] = res
-                    done += 1
-                    if on_progress:
-                        on_progress(done, total, f"{Path(run_dir).parent.name} seed {seed}")
-        except BaseException:  # a worker killed mid-write leaves a <file>.partial-<pid>; its run resumes
-            for p in (out / "runs").rglob("*.partial*"):
-                if p.is_file():
-                    p.unlink(missing_ok=True)
-            raise
-    doc_variants = []
-    for v in variants:
-        key = v.train_as or v.name
-        per_seed = {str(seed): results[(str(out / "runs" / key / f"seed{seed}"), seed)][str(v.vocab)] for seed in seed_list}
-        doc_variants.append({"name": v.name, "label": v.label, "run": f"runs/{key}", "vocab": v.vocab,
-                             "overrides": {**(overrides or {}), **v.overrides},
-                             "per_seed": per_seed, "summary": summarise(per_seed)})
-    doc = {"kind": "experiment", "suite": suite, "preset": preset, "dataset": str(ds.path), "seeds": seed_list,
-           "splits": splits, "variants": doc_variants}
-    write_json(out / "experiment.json", doc)
-    (out / "table.md").write_text(table_markdown(doc))
-    return doc
+
+def run_suites(
+    dataset: Dataset | str | os.PathLike[str],
+    out: str | os.PathLike[str],
+    *,
+    seeds: Sequence[int] | str,
+    suites: Sequence[str] = SUITE_ORDER,
+    preset: str = "cpu",
+    jobs: int = 1,
+    on_progress: ProgressFn | None = None,
+    overrides: dict[str, Any] | None = None,
+) -> dict[str, dict[str, Any]]:
+    """Every suite in ``suites``, each distinct configuration trained once per seed; returns the
+    suite documents by name (also written to ``out/<suite>/``)."""
+    unknown = [s for s in suites if s not in SUITES]
+    if unknown:
+        raise ConfigError(f"experiment {unknown[0]!r}: expected one of {', '.join(SUITES)}")
+    seed_list = _check_args(seeds, jobs)
+    ds = dataset if isinstance(dataset, Dataset) else open_dataset(dataset)
+    splits = _eval_splits(ds)
+    out = Path(out)
+    runs_root = out / "runs"
+    # one run folder per distinct configuration, named after the first variant that asks for it
+    by_config: dict[str, tuple[Path, dict[str, Any], list[str | None]]] = {}
+    run_of: dict[tuple[str, str], Path] = {}
+    for suite in suites:
+        for v in SUITES[suite]:
+            ov = {**(overrides or {}), **v.overrides}
+            key = json.dumps(ov, sort_keys=True)
+            name = f"{suite}-{v.train_as or v.name}"
+            run_dir, _, vocabs = by_config.setdefault(key, (runs_root / name, ov, []))
+            if v.vocab not in vocabs:
+                vocabs.append(v.vocab)
+            run_of[(suite, v.name)] = run_dir
+    threads = max(1, (os.cpu_count() or 1) // jobs)
+    tasks = [
+        (str(ds.path), str(run_dir / f"seed{seed}"), preset, seed, ov, splits, vocabs, threads if jobs > 1 else 0)
+        for seed in seed_list for run_dir, ov, vocabs in by_config.values()
+    ]
+    results = _execute(tasks, jobs, runs_root, "experiment all", on_progress)
+    docs = {}
+    for suite in suites:
+        variants = SUITES[suite]
+        docs[suite] = _suite_doc(suite, variants, {v.name: run_of[(suite, v.name)] for v in variants}, out / suite,
+                                 ds, seed_list, splits, preset, overrides, results)
+    return docs

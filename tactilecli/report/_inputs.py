@@ -167,11 +167,26 @@ def read_run(path: Path) -> Run:
     return run
 
 
-def _runs_of_experiment(path: Path, suite: str) -> list[Run]:
-    """Per-seed runs of an experiment, labelled ``<suite>/<variant>`` so they never pool with other runs."""
+def _runs_of_experiment(path: Path, suite: str, doc: dict[str, Any] | None = None) -> list[Run]:
+    """Per-seed runs of an experiment, labelled ``<suite>/<variant>`` so they never pool with other runs.
+
+    A suite of ``experiment all`` has no ``runs/`` of its own: its variants' ``run`` fields point
+    at the shared runs (``../runs/<suite>-<variant>``)."""
     runs_dir = path / "runs"
     if not runs_dir.is_dir():
-        return []
+        variant_dirs: dict[Path, str] = {}
+        for v in (doc or {}).get("variants", []):
+            run = (path / str(v.get("run", ""))).resolve()
+            if v.get("run") and run.is_dir():
+                variant_dirs.setdefault(run, str(v.get("name")))
+        runs = []
+        for run_dir, name in variant_dirs.items():
+            for seed_dir in sorted(p for p in run_dir.iterdir() if p.is_dir() and _SEED_DIR.match(p.name)):
+                run = read_run(seed_dir)
+                run.label = f"{suite}/{name}"
+                if not run.is_empty():
+                    runs.append(run)
+        return runs
     runs = []
     for variant in sorted(p for p in runs_dir.iterdir() if p.is_dir()):
         for seed_dir in sorted(p for p in variant.iterdir() if p.is_dir() and _SEED_DIR.match(p.name)):
@@ -201,7 +216,7 @@ def load_inputs(inputs: list[Path]) -> Inputs:
             if exp.is_file():
                 doc = read_json(exp)
                 kind = check(doc, exp, expect="experiment|policy-experiment")
-                runs = _runs_of_experiment(path, _suite(doc, path)) if kind == "experiment" else []
+                runs = _runs_of_experiment(path, _suite(doc, path), doc) if kind == "experiment" else []
                 result.experiments.append(Experiment(path, doc, runs))
                 continue
             if (path / "probe.json").is_file():  # `tactilecli probe --out DIR`: one run per probe row
@@ -226,7 +241,7 @@ def load_inputs(inputs: list[Path]) -> Inputs:
         doc = read_json(path)
         kind = check(doc, path)
         if kind in ("experiment", "policy-experiment"):
-            runs = _runs_of_experiment(path.parent, _suite(doc, path.parent)) if kind == "experiment" else []
+            runs = _runs_of_experiment(path.parent, _suite(doc, path.parent), doc) if kind == "experiment" else []
             result.experiments.append(Experiment(path.parent, doc, runs))
             continue
         root = path.parent.parent if path.parent.name in (*_FOLDER_KIND, "embed") else path.parent

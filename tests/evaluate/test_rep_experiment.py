@@ -61,3 +61,26 @@ def test_unknown_suite_and_missing_splits(tmp_path: Path) -> None:
     ds = make_dataset(tmp_path / "ds", per_config={"train": 2}, windows_per_ep=1)
     with pytest.raises(ConfigError, match="no seen or unseen split"):
         run_experiment("full", ds, tmp_path / "o", seeds=[0], preset="tiny")
+
+
+@pytest.mark.slow
+def test_all_suites_train_each_configuration_once(tmp_path: Path) -> None:
+    from tactilecli.evaluate import run_suites
+    from tactilecli.report._inputs import load_inputs
+
+    ds = make_dataset(tmp_path / "ds", per_config={"train": 2, "seen": 1, "unseen": 1}, windows_per_ep=2)
+    out = tmp_path / "all"
+    docs = run_suites(ds, out, seeds="0", suites=("full", "ce", "vocab"), preset="tiny", overrides={"epochs": 1})
+    assert list(docs) == ["full", "ce", "vocab"]
+    # the full model is also the CE suite's "ours": three configurations, not four
+    assert sorted(p.name for p in (out / "runs").iterdir()) == ["ce-ce", "full-full", "vocab-model"]
+    ce = json.loads((out / "ce" / "experiment.json").read_text())
+    jsonschema.validate(ce, SCHEMA)
+    assert [v["run"] for v in ce["variants"]] == ["../runs/full-full", "../runs/ce-ce"]
+    assert ce["variants"][0]["per_seed"] == docs["full"]["variants"][0]["per_seed"]
+    assert "| Ours (S) |" in (out / "ce" / "table.md").read_text()
+    # the report finds each suite's runs through those fields
+    inputs = load_inputs([out / "full", out / "ce"])
+    assert sorted(r.label for e in inputs.experiments for r in e.runs) == ["ce/ce", "ce/ours", "full/full"]
+    with pytest.raises(ConfigError, match="experiment 'nope'"):
+        run_suites(ds, out, seeds="0", suites=("nope",), preset="tiny")

@@ -165,6 +165,10 @@ def test_cli_commands(trained: tuple[Path, Path], tmp_path: Path) -> None:
         (["train-rep", "{ds}", "--out", "{tmp}/r", "--preset", "tiny", "--modalities", "sound"], "model.modalities"),
         (["train-rep", "{ds}", "--out", "{tmp}/r", "--preset", "tiny", "--selection", "max"], "model.selection"),
         (["experiment", "full", "{ds}", "--out", "{tmp}/e", "--seeds", "3-1"], "--seeds '3-1'"),
+        (["experiment", "all", "{ds}", "--out", "{tmp}/e", "--seeds", "x"], "--seeds 'x'"),
+        (["experiment", "full", "{ds}", "--out", "{tmp}/e", "--preset", "tiny", "--set", "model.kk=3"],
+         "override 'model.kk': unknown model field"),
+        (["experiment", "full", "{ds}", "--out", "{tmp}/e", "--set", "epochs"], "--set 'epochs': expected FIELD=VALUE"),
     ],
 )
 def test_cli_errors(trained: tuple[Path, Path], tmp_path: Path, args: list[str], message: str) -> None:
