@@ -29,6 +29,9 @@ class TrainConfig:
     select_noise_anneal: float = 0.0
     # data
     val_fraction: float = 0.2
+    #: validate every this many epochs and after the last (the validation pass reads every window
+    #: of every validation trial: with ``windows_per_ep`` it can cost more than the epoch itself)
+    val_every: int = 1
     include_transit: bool = False
     augment: bool = True
     #: windows drawn per EP and trial for each training step (0: every window); evaluation and
@@ -44,7 +47,7 @@ class TrainConfig:
     eval_batch: int = 8  # trials per evaluation batch
 
     def __post_init__(self) -> None:
-        for name in ("epochs", "batch_size", "chunk", "eval_batch"):
+        for name in ("epochs", "batch_size", "chunk", "eval_batch", "val_every"):
             if int(getattr(self, name)) < 1:
                 raise ConfigError(f"training.{name} {getattr(self, name)}: expected >= 1")
         if self.batch_size < 2:

@@ -192,7 +192,7 @@ def train_rep(
         entry: dict[str, Any] = {"epoch": epoch + 1, "loss": float(np.mean(losses)) if losses else float("nan"),
                                  "lr": lr}
         if rank == 0:
-            if va_pos:
+            if va_pos and ((epoch + 1) % tcfg.val_every == 0 or epoch + 1 == tcfg.epochs):
                 pred = predict(model, full, norm, va_pos, eval_batch=tcfg.eval_batch, chunk=tcfg.chunk, seed=seed)
                 entry["val_accuracy"] = accuracy(full.labels[va_pos], classify(model, pred, anchors))
             else:

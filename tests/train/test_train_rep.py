@@ -50,6 +50,14 @@ def test_run_files_and_metrics(store: Path, tmp_path: Path) -> None:
     assert not list(run.rglob("*.pt")) and not list(run.rglob("*.pkl"))
 
 
+def test_val_every_validates_every_nth_epoch_and_the_last(store: Path, tmp_path: Path) -> None:
+    res = train_rep(store, tmp_path / "run", preset="tiny", overrides={"epochs": 5, "val_every": 2})
+    means = [e["val_accuracy"]["mean"] for e in res["epochs"]]
+    assert [m is not None for m in means] == [False, True, False, True, True]
+    with pytest.raises(ConfigError, match="training.val_every 0"):
+        train_rep(store, tmp_path / "bad", preset="tiny", overrides={"val_every": 0})
+
+
 @pytest.mark.slow
 def test_training_learns_the_tiny_world(store: Path, tmp_path: Path) -> None:
     """Real optimisation: the triplet loss falls and seen accuracy beats the majority class."""
