@@ -22,13 +22,11 @@ from __future__ import annotations
 
 import functools
 import json
-import math
 import signal
 import sys
 import threading
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from pathlib import Path
 from typing import Any, TypeVar
 
 import typer
@@ -36,8 +34,9 @@ from rich.console import Console
 from rich.markup import escape
 
 from tactilecli.errors import TactileError, Terminated
+from tactilecli.jsonio import to_jsonable
 
-__all__ = ["STATE", "cli_command", "console", "emit_json", "lazy_progress", "progress_bar", "to_jsonable"]
+__all__ = ["STATE", "cli_command", "console", "emit_json", "lazy_progress", "progress_bar"]
 
 #: Human-facing output: always stderr, so stdout stays clean for ``--json``.
 console = Console(stderr=True, highlight=False, emoji=False)
@@ -98,31 +97,6 @@ def cli_command(fn: F) -> F:
                 signal.signal(signal.SIGTERM, previous_term)
 
     return wrapper  # type: ignore[return-value]
-
-
-def to_jsonable(obj: Any) -> Any:
-    """Convert numpy scalars/arrays, Paths, dataclasses and NaN into plain JSON values."""
-    import dataclasses
-
-    import numpy as np
-
-    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
-        return to_jsonable(dataclasses.asdict(obj))
-    if isinstance(obj, dict):
-        return {str(k): to_jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [to_jsonable(v) for v in obj]
-    if isinstance(obj, Path):
-        return str(obj)
-    if isinstance(obj, np.ndarray):
-        return to_jsonable(obj.tolist())
-    if isinstance(obj, np.generic):
-        return to_jsonable(obj.item())
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    if hasattr(obj, "value") and type(obj).__module__ != "builtins" and hasattr(type(obj), "__members__"):
-        return obj.value
-    return obj
 
 
 def emit_json(doc: Any) -> None:

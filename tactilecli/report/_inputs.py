@@ -17,16 +17,16 @@ a present file that is not ours, or is malformed, is a :class:`~tactilecli.error
 
 from __future__ import annotations
 
-import json
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from tactilecli.errors import ConfigError
+from tactilecli.jsonio import read_json
 from tactilecli.report._shapes import check
 
-__all__ = ["Experiment", "Inputs", "Run", "load_inputs", "read_json"]
+__all__ = ["Experiment", "Inputs", "Run", "load_inputs"]
 
 _SEED_DIR = re.compile(r"^seed[_-]?(\d+)$")
 _RUN_MARKERS = ("metrics.json", "config.json", "eval", "decode", "stream", "embed", "rollouts")
@@ -85,20 +85,6 @@ class Inputs:
     def all_runs(self) -> list[Run]:
         """Top-level runs, then the per-seed runs of every experiment."""
         return [*self.runs, *(r for e in self.experiments for r in e.runs)]
-
-
-def read_json(path: Path) -> Any:
-    """Parse a JSON file; a read or syntax error becomes one :class:`ConfigError` line."""
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ConfigError(f"{path}: cannot read ({exc.strerror or exc})") from exc
-    except UnicodeDecodeError as exc:
-        raise ConfigError(f"{path}: not a JSON file (bytes at offset {exc.start} are not UTF-8)") from exc
-    try:
-        return json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise ConfigError(f"{path}: not valid JSON (line {exc.lineno}, column {exc.colno}: {exc.msg})") from exc
 
 
 def _run_label(path: Path) -> tuple[str, int | None]:

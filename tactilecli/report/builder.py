@@ -13,14 +13,13 @@ from __future__ import annotations
 import base64
 import datetime as _dt
 import html
-import json
-import os
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from tactilecli import __version__
 from tactilecli.errors import ConfigError
+from tactilecli.jsonio import write_json, write_text
 from tactilecli.report._inputs import Inputs, load_inputs
 from tactilecli.report.sections import SECTIONS, Omitted, Section
 
@@ -62,12 +61,6 @@ def _clean(out: Path) -> None:
             for f in d.iterdir():
                 if f.is_file() and f.suffix in exts:
                     f.unlink()
-
-
-def _atomic_write(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".partial")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, path)
 
 
 def _data_uri(png: Path) -> str:
@@ -167,13 +160,13 @@ def build_report_detailed(
             result.tables += list(t.write(out / "tables"))
         result.notes += sec.notes
     render = _render_html if fmt == "html" else _render_md
-    _atomic_write(index, render(sections, result, result.inputs))
+    write_text(index, render(sections, result, result.inputs))
     summary = {
         "kind": "report", "format": fmt, "index": index.name, "sections": result.sections, "omitted": result.omitted,
         "figures": [str(p.relative_to(out)) for p in result.figures],
         "tables": [str(p.relative_to(out)) for p in result.tables], "inputs": result.inputs,
     }
-    _atomic_write(out / "report.json", json.dumps(summary, indent=2) + "\n")
+    write_json(out / "report.json", summary)
     if on_progress is not None:
         on_progress(len(SECTIONS), len(SECTIONS), "done")
     return result

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import importlib
 import json
-import os
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -28,11 +27,11 @@ from pathlib import Path
 from typing import Any
 
 from tactilecli.errors import ConfigError, TactileError
+from tactilecli.jsonio import to_jsonable, write_json
+from tactilecli.progress import ProgressFn
 
 __all__ = ["SPLITS", "STAGES", "DemoResult", "run_demo"]
 
-#: ``(done, total, status)``, as every long-running library function takes it.
-ProgressFn = Callable[[int, int | None, str], None]
 #: Given a stage name, a context manager yielding that stage's ProgressFn (the CLI's progress bar).
 StageProgress = Callable[[str], Any]
 
@@ -73,12 +72,7 @@ def _write_doc(path: Path, doc: Any, kind: str) -> None:
     if not isinstance(doc, dict) or doc.get("kind") != kind:
         raise ConfigError(f"demo: expected a {kind!r} document for {path}, the library returned {type(doc).__name__}"
                           f" with kind {doc.get('kind') if isinstance(doc, dict) else None!r}")
-    from tactilecli.cli._common import to_jsonable  # plain-JSON conversion (numpy, NaN)
-
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".partial")
-    tmp.write_text(json.dumps(to_jsonable(doc), indent=2) + "\n", encoding="utf-8")
-    os.replace(tmp, path)
+    write_json(path, to_jsonable(doc))
 
 
 @contextmanager
