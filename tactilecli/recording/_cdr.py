@@ -18,10 +18,13 @@ from typing import Any
 
 import numpy as np
 
+from tactilecli.recording._mcap import MSG, RECORD_HEAD
+
 __all__ = [
     "CDR_LE",
     "CdrBuilder",
     "MSG_RECORD_HEAD",
+    "STAMPED",
     "audio_head_struct",
     "joint_state_payload",
     "joint_state_struct",
@@ -30,9 +33,19 @@ __all__ = [
 
 CDR_LE = b"\x00\x01\x00\x00"
 
+
+class STAMPED:
+    """A payload that starts with a std_msgs/Header: byte offsets from the payload's start."""
+
+    KIND = 1  # encapsulation byte 1: 0x01 = CDR_LE (byte 0 is 0x00)
+    BODY = 4  # the CDR body after the encapsulation; alignment is relative to here
+    SEC = 4  # i32 header.stamp.sec
+    NANOSEC = 8  # u32 header.stamp.nanosec
+    FRAME_ID_LEN = 12  # u32 length of header.frame_id, its NUL included
+    FRAME_ID = 16  # frame_id's bytes; where the fields after it lie depends on its length
+
 #: MCAP Message record header: opcode, record length, channel id, sequence, log time, publish time.
-MSG_RECORD_HEAD = "BQHIQQ"
-_MSG_HEAD_SIZE = 1 + 8 + 2 + 4 + 8 + 8  # 31; the record length counts everything after 9 bytes
+MSG_RECORD_HEAD = MSG.HEAD.format.lstrip("<")
 
 
 def _pad(pos: int, align: int) -> int:
@@ -51,7 +64,7 @@ def vector6_struct(frame_id: str) -> tuple[struct.Struct, int, bytes]:
     pad = _pad(body_pos, 8)
     fmt = f"<{MSG_RECORD_HEAD}4siII{len(frame)}s{pad}x6d"
     st = struct.Struct(fmt)
-    return st, st.size - 9, frame
+    return st, st.size - RECORD_HEAD, frame
 
 
 @functools.cache
@@ -66,7 +79,7 @@ def audio_head_struct(frame_id: str) -> tuple[struct.Struct, int, bytes]:
     pad = _pad(body_pos, 4)
     fmt = f"<{MSG_RECORD_HEAD}4siII{len(frame)}s{pad}xI"
     st = struct.Struct(fmt)
-    return st, st.size - _MSG_HEAD_SIZE, frame
+    return st, st.size - MSG.PAYLOAD, frame
 
 
 class CdrBuilder:

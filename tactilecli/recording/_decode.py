@@ -6,8 +6,8 @@ array with numpy fancy indexing, and fields are read as strided views at offsets
 the first message's layout. Anything else (other types, varying layouts, big-endian CDR) goes
 through rosbags' ``deserialize_cdr`` with types parsed from the recording's own schema.
 
-A Message record at offset ``o``: opcode ``o``, length ``o+1``, channel ``o+9``, sequence
-``o+11``, log time ``o+15``, publish time ``o+23``, CDR payload from ``o+31``.
+Offsets into a Message record are ``_mcap.MSG``'s (from the record's opcode); offsets into a
+stamped payload are ``_cdr.STAMPED``'s (from the payload's start).
 """
 
 from __future__ import annotations
@@ -21,6 +21,8 @@ import numpy as np
 
 from tactilecli.errors import CorruptRecordingError, RecordingError
 from tactilecli.recording import _compiled
+from tactilecli.recording._cdr import STAMPED
+from tactilecli.recording._mcap import MSG, RECORD_HEAD
 from tactilecli.recording._scan import ChannelInfo, Messages
 
 __all__ = [
@@ -33,8 +35,13 @@ __all__ = [
     "log_times",
 ]
 
-_P = 31  # payload offset inside a Message record
 _NS = 1_000_000_000
+# Record offsets of a stamped message's fields (a Message record whose payload starts with a Header).
+_PAYLOAD = MSG.PAYLOAD
+_BODY = MSG.PAYLOAD + STAMPED.BODY
+_KIND = MSG.PAYLOAD + STAMPED.KIND
+_FRAME_ID_LEN = MSG.PAYLOAD + STAMPED.FRAME_ID_LEN
+_FRAME_ID = MSG.PAYLOAD + STAMPED.FRAME_ID  # the fixed head ends here
 
 
 def _rows(buf: np.ndarray, offs: np.ndarray, start: int, length: int) -> np.ndarray:
@@ -52,13 +59,9 @@ def _rows(buf: np.ndarray, offs: np.ndarray, start: int, length: int) -> np.ndar
     return win[offs]
 
 
-def _lens(buf: np.ndarray, offs: np.ndarray) -> np.ndarray:
-    return _rows(buf, offs, 1, 8).view("<u8").reshape(-1).astype(np.int64)
-
-
 def log_times(msgs: Messages) -> np.ndarray:
     """int64 [n] log times, in record order."""
-    out = [_rows(buf, offs, 15, 8).view("<u8").reshape(-1) for buf, offs in msgs.parts]
+    out = [_rows(buf, offs, MSG.LOG_TIME, 8).view("<u8").reshape(-1) for buf, offs in msgs.parts]
     return np.concatenate(out).astype(np.int64) if out else np.zeros(0, dtype=np.int64)
 
 
@@ -81,33 +84,34 @@ class _Gather:
         record has the same length, CDR_LE encapsulation and the same frame_id length; else None."""
         if self.n == 0:
             return None
-        rows = self.col(1, _P + 16 - 1)  # length .. the CDR header's frame_id length: one gather
+        rows = self.col(MSG.LENGTH, _FRAME_ID - MSG.LENGTH)  # length .. frame_id length: one gather
         lens = np.ascontiguousarray(rows[:, :8]).view("<u8").reshape(-1)
-        if (lens != lens[0]).any() or int(lens[0]) < 22 + 16:
+        if (lens != lens[0]).any() or int(lens[0]) < MSG.MIN_LENGTH + STAMPED.FRAME_ID:
             return None
-        head = rows[:, _P - 1 :]
-        if (head[:, 0] != 0).any() or (head[:, 1] != 1).any():
+        head = rows[:, _PAYLOAD - MSG.LENGTH :]
+        if (head[:, 0] != 0).any() or (head[:, STAMPED.KIND] != 1).any():
             return None
-        strlen = _u32(head, 12)
+        strlen = _u32(head, STAMPED.FRAME_ID_LEN)
         if (strlen != strlen[0]).any():
             return None
-        return int(lens[0]) + 9, int(strlen[0]), head
+        return int(lens[0]) + RECORD_HEAD, int(strlen[0]), head
 
 
 def _head_stamps(head: np.ndarray) -> np.ndarray:
     """int64 ns from header bytes (n, 16) taken at the payload start."""
-    sec = np.ascontiguousarray(head[:, 4:8]).view("<i4").reshape(-1).astype(np.int64)
-    return sec * _NS + _u32(head, 8).astype(np.int64)
+    sec = np.ascontiguousarray(head[:, STAMPED.SEC : STAMPED.SEC + 4]).view("<i4").reshape(-1).astype(np.int64)
+    return sec * _NS + _u32(head, STAMPED.NANOSEC).astype(np.int64)
 
 
 def iter_payloads(msgs: Messages) -> Iterator[tuple[int, memoryview]]:
     """(log_time, CDR payload) per message, in record order."""
+    u64 = struct.Struct("<Q").unpack_from
     for buf, offs in msgs.parts:
         mv = memoryview(buf)
         for o in offs.tolist():
-            length = struct.unpack_from("<Q", mv, o + 1)[0]
-            t = struct.unpack_from("<Q", mv, o + 15)[0]
-            yield int(t), mv[o + _P : o + 9 + length]
+            length = u64(mv, o + MSG.LENGTH)[0]
+            t = u64(mv, o + MSG.LOG_TIME)[0]
+            yield int(t), mv[o + _PAYLOAD : o + RECORD_HEAD + length]
 
 
 def _u32(rows: np.ndarray, at: int) -> np.ndarray:
@@ -116,6 +120,19 @@ def _u32(rows: np.ndarray, at: int) -> np.ndarray:
 
 def _align(pos: int, n: int) -> int:
     return pos + (-pos) % n
+
+
+def _after_header(strlen: int, align: int) -> int:
+    """Record offset of the first field after the Header (whose frame_id takes ``strlen`` bytes),
+    aligned to ``align`` bytes relative to the CDR body."""
+    return _BODY + _align(STAMPED.FRAME_ID - STAMPED.BODY + strlen, align)
+
+
+def _first_strlen(buf: np.ndarray, o: int) -> int:
+    """The frame_id length of the CDR_LE stamped record at ``o``, or -1 (not one, or cut)."""
+    if o < 0 or o + _FRAME_ID > buf.shape[0] or buf[o + _PAYLOAD] != 0 or buf[o + _KIND] != 1:
+        return -1
+    return int(buf[o + _FRAME_ID_LEN : o + _FRAME_ID].view("<u4")[0])
 
 
 def decode_vector6(
@@ -130,7 +147,7 @@ def decode_vector6(
     fixed = g.fixed()
     if fixed is not None:
         rec_len, strlen, head = fixed
-        start = _P + 4 + _align(12 + strlen, 8)
+        start = _after_header(strlen, 8)
         if rec_len == start + 48:
             vals = g.col(start, 48).view("<f8").reshape(-1, 6).astype(np.float64)
             return _head_stamps(head), vals
@@ -160,7 +177,7 @@ def _vector6_compiled(msgs: Messages) -> tuple[np.ndarray, np.ndarray] | None:
     if got is None:
         return None
     k, buf, offs, rec_len, strlen = got
-    start = _P + 4 + _align(12 + strlen, 8)
+    start = _after_header(strlen, 8)
     if rec_len != start + 48:
         return None
     stamps = np.empty(offs.shape[0], dtype=np.int64)
@@ -192,18 +209,17 @@ def decode_located(located: tuple[np.ndarray, np.ndarray, np.ndarray], messages:
         p = np.zeros(K.N_PARAMS, dtype=np.int64)
         extra: Any = None
         if role == "audio":
-            o0 = int(first[0])
-            if o0 < 0 or o0 + _P + 16 > buf.shape[0] or buf[o0 + _P] != 0 or buf[o0 + _P + 1] != 1:
+            strlen = _first_strlen(buf, int(first[0]))
+            if strlen < 0:
                 continue
-            strlen = int(buf[o0 + _P + 12 : o0 + _P + 16].view("<u4")[0])
-            p[K.KIND], p[K.STRLEN], p[K.START] = K.AUDIO, strlen, _P + 4 + _align(12 + strlen, 4)
+            p[K.KIND], p[K.STRLEN], p[K.START] = K.AUDIO, strlen, _after_header(strlen, 4)
         else:
             rec_len, strlen = (int(v) for v in k.fixed_head(buf, first))
             if rec_len < 0:
                 continue
             p[K.REC_LEN], p[K.STRLEN] = rec_len, strlen
             if role in ("wrench", "twist"):
-                start = _P + 4 + _align(12 + strlen, 8)
+                start = _after_header(strlen, 8)
                 if rec_len != start + 48:
                     continue
                 p[K.KIND], p[K.START], p[K.OUT_F] = K.VEC6, start, n_f
@@ -217,7 +233,7 @@ def decode_located(located: tuple[np.ndarray, np.ndarray, np.ndarray], messages:
                     names, names_end, seqs = _joint_layout(row, rec_len, strlen)
                 except _Layout:
                     continue
-                lo = _P + 16
+                lo = _FRAME_ID
                 tpl = np.ascontiguousarray(row[lo:names_end])
                 p[K.KIND], p[K.START], p[K.T_OFF], p[K.T_LEN] = K.JOINTS, lo, t_len, tpl.shape[0]
                 templates.append(tpl)
@@ -324,21 +340,21 @@ def decode_audio(
         if got is not None:
             return got
     first_buf, first_offs = msgs.parts[0]
-    head = _rows(first_buf, first_offs[:1], 0, _P + 16)[0] if first_offs.shape[0] else np.zeros(0, np.uint8)
-    if head.shape[0] == _P + 16 and head[_P] == 0 and head[_P + 1] == 1:
-        strlen = int(head[_P + 12 : _P + 16].view("<u4")[0])
-        len_at = _P + 4 + _align(12 + strlen, 4)  # data length field, from the record start
+    head = _rows(first_buf, first_offs[:1], 0, _FRAME_ID)[0] if first_offs.shape[0] else np.zeros(0, np.uint8)
+    if head.shape[0] == _FRAME_ID and head[_PAYLOAD] == 0 and head[_KIND] == 1:
+        strlen = int(head[_FRAME_ID_LEN:_FRAME_ID].view("<u4")[0])
+        len_at = _after_header(strlen, 4)  # the data length field
         found = []
         for buf, offs in msgs.parts:
             heads = _rows(buf, offs, 0, len_at + 4)
-            if (_u32(heads, _P + 12) != strlen).any() or (heads[:, _P + 1] != 1).any():
+            if (_u32(heads, _FRAME_ID_LEN) != strlen).any() or (heads[:, _KIND] != 1).any():
                 break
-            rec_len = np.ascontiguousarray(heads[:, 1:9]).view("<u8").reshape(-1).astype(np.int64)
+            rec_len = np.ascontiguousarray(heads[:, MSG.LENGTH : MSG.LENGTH + 8]).view("<u8").reshape(-1).astype(np.int64)
             dlen = _u32(heads, len_at).astype(np.int64)
-            if ((len_at + 4 + dlen) > rec_len + 9).any():
+            if ((len_at + 4 + dlen) > rec_len + RECORD_HEAD).any():
                 raise CorruptRecordingError("audio message: data length runs past its record")
             starts = offs + len_at + 4
-            stamps_part = _head_stamps(heads[:, _P : _P + 16])
+            stamps_part = _head_stamps(heads[:, _PAYLOAD:_FRAME_ID])
             inside = starts + dlen <= buf.shape[0]
             if not inside.all():
                 # A record cut by the end of the readable bytes (a recorder killed mid-write):
@@ -378,11 +394,10 @@ def _audio_compiled(msgs: Messages) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     if len(msgs.parts) != 1 or not msgs.parts[0][1].shape[0]:
         return None
     buf, offs = msgs.parts[0]
-    o0 = int(offs[0])
-    if o0 < 0 or o0 + _P + 16 > buf.shape[0] or buf[o0 + _P] != 0 or buf[o0 + _P + 1] != 1:
+    strlen = _first_strlen(buf, int(offs[0]))
+    if strlen < 0:
         return None
-    strlen = int(buf[o0 + _P + 12 : o0 + _P + 16].view("<u4")[0])
-    len_at = _P + 4 + _align(12 + strlen, 4)
+    len_at = _after_header(strlen, 4)
     k = _compiled.kernels()
     lengths = np.empty(offs.shape[0], dtype=np.int64)
     stamps = np.empty(offs.shape[0], dtype=np.int64)
@@ -467,7 +482,7 @@ def _joints_compiled(
         names, names_end, seqs = _joint_layout(row, rec_len, strlen)
     except _Layout:
         return None
-    lo = _P + 16
+    lo = _FRAME_ID
     n, count = offs.shape[0], len(names)
     out = np.empty((3, n, count), dtype=np.float64)
     stamps = np.empty(n, dtype=np.int64)
@@ -488,93 +503,73 @@ def _joint_layout(row: np.ndarray, rec_len: int, strlen: int) -> tuple[list[str]
     """The first JointState record's layout: (names, end of the names, [(record offset of the
     sequence length, its value, record offset of the float64 data or -1)] for position,
     velocity, effort). Raises _Layout where the fixed-layout decode does not apply."""
-    body0 = _P + 4
-    pos = _align(12 + strlen, 4)
-    if body0 + pos + 4 > rec_len:
+    names, names_end = _joint_names(row, rec_len, strlen)
+    return names, names_end, _joint_seqs(row, rec_len, names_end, len(names))
+
+
+def _joint_names(row: np.ndarray, rec_len: int, strlen: int) -> tuple[list[str], int]:
+    """(names, record offset where they end) of the JointState record ``row``; raises _Layout."""
+    pos = _after_header(strlen, 4)
+    if pos + 4 > rec_len:
         raise _Layout
-    count = int(row[body0 + pos : body0 + pos + 4].view("<u4")[0])
+    count = int(row[pos : pos + 4].view("<u4")[0])
     if count > 10_000:
         raise _Layout
     pos += 4
     names = []
     for _ in range(count):
-        pos = _align(pos, 4)
-        if body0 + pos + 4 > rec_len:
+        pos = _BODY + _align(pos - _BODY, 4)
+        if pos + 4 > rec_len:
             raise _Layout
-        name, nxt = _cdr_string(row, body0 + pos)
+        name, pos = _cdr_string(row, pos)
         names.append(name)
-        pos = nxt - body0
-    names_end = body0 + pos
-    if names_end > rec_len:
+    if pos > rec_len:
         raise _Layout
+    return names, pos
+
+
+def _joint_seqs(row: np.ndarray, rec_len: int, names_end: int, count: int) -> list[tuple[int, int, int]]:
+    """[(record offset of the sequence length, its value, record offset of the float64 data or
+    -1)] for position, velocity and effort, which follow the names; raises _Layout."""
+    pos = names_end - _BODY  # CDR alignment is relative to the body
     seqs = []
     for _ in range(3):
         pos = _align(pos, 4)
-        if body0 + pos + 4 > rec_len:
+        if _BODY + pos + 4 > rec_len:
             raise _Layout
-        at = body0 + pos
+        at = _BODY + pos
         n = int(row[at : at + 4].view("<u4")[0])
         pos += 4
         a = -1
         if n:
             pos = _align(pos, 8)
-            a = body0 + pos
+            a = _BODY + pos
             if a + 8 * n > rec_len or n != count:
                 raise _Layout
             pos += 8 * n
         seqs.append((at, n, a))
-    if body0 + pos != rec_len:
+    if _BODY + pos != rec_len:
         raise _Layout
-    return names, names_end, seqs
+    return seqs
 
 
 def _joint_fast(
     g: _Gather, rec_len: int, strlen: int, head: np.ndarray
 ) -> tuple[np.ndarray, tuple[str, ...], np.ndarray, np.ndarray, np.ndarray]:
-    body0 = _P + 4
     row = _rows(g.parts[0][0], g.parts[0][1][:1], 0, rec_len)[0]  # the first record, whole
-    pos = _align(12 + strlen, 4)
-    if body0 + pos + 4 > rec_len:
-        raise _Layout
-    count = int(row[body0 + pos : body0 + pos + 4].view("<u4")[0])
-    if count > 10_000:
-        raise _Layout
-    pos += 4
-    names = []
-    for _ in range(count):
-        pos = _align(pos, 4)
-        if body0 + pos + 4 > rec_len:
-            raise _Layout
-        name, nxt = _cdr_string(row, body0 + pos)
-        names.append(name)
-        pos = nxt - body0
-    names_end = body0 + pos
-    if names_end > rec_len:
-        raise _Layout
-    lo = _P + 16
+    names, names_end = _joint_names(row, rec_len, strlen)
+    lo = _FRAME_ID
     body = g.col(lo, rec_len - lo)  # every record after the CDR header: one gather, then views
     if not (body[:, : names_end - lo] == row[lo:names_end]).all():
         raise _Layout  # frame ids or names differ between messages: take the generic path
     arrays = []
-    for _ in range(3):
-        pos = _align(pos, 4)
-        if body0 + pos + 4 > rec_len:
+    for at, n, a in _joint_seqs(row, rec_len, names_end, len(names)):
+        if (_u32(body, at - lo) != n).any():
             raise _Layout
-        n = int(row[body0 + pos : body0 + pos + 4].view("<u4")[0])
-        if (_u32(body, body0 + pos - lo) != n).any():
-            raise _Layout
-        pos += 4
         if n:
-            pos = _align(pos, 8)
-            a = body0 + pos
-            if a + 8 * n > rec_len or n != count:
-                raise _Layout
             arrays.append(np.ascontiguousarray(body[:, a - lo : a - lo + 8 * n]).view("<f8").astype(np.float64))
-            pos += 8 * n
         else:
-            arrays.append(np.full((g.n, count), np.nan))
-    if body0 + pos != rec_len:
-        raise _Layout
+            arrays.append(np.full((g.n, len(names)), np.nan))
     return _head_stamps(head), tuple(names), arrays[0], arrays[1], arrays[2]
 
 

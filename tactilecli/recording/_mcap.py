@@ -10,8 +10,11 @@ from __future__ import annotations
 import struct
 
 __all__ = [
+    "CHUNK",
     "MAGIC",
+    "MSG",
     "OP",
+    "RECORD_HEAD",
     "pack_bytes32",
     "pack_map_str",
     "pack_record",
@@ -40,6 +43,35 @@ class OP:
     SUMMARY_OFFSET = 0x0E
     DATA_END = 0x0F
 
+
+#: Bytes before every record's body: opcode u8, body length u64.
+RECORD_HEAD = 9
+
+
+class MSG:
+    """The Message record: byte offsets from its opcode, and its fixed head as a struct."""
+
+    OPCODE = 0
+    LENGTH = 1  # u64: the body's length (the record is RECORD_HEAD + LENGTH bytes)
+    CHANNEL = 9  # u16 channel id
+    SEQUENCE = 11  # u32
+    LOG_TIME = 15  # u64 ns
+    PUBLISH_TIME = 23  # u64 ns
+    PAYLOAD = 31  # the message data (CDR) runs from here to the record's end
+    #: opcode, length, channel, sequence, log time, publish time (``HEAD.size == PAYLOAD``)
+    HEAD = struct.Struct("<BQHIQQ")
+    #: the least body length: channel, sequence and both times
+    MIN_LENGTH = PAYLOAD - RECORD_HEAD
+
+
+class CHUNK:
+    """The Chunk record's fixed body head; the compression string and the records follow."""
+
+    #: message start time, message end time, uncompressed size, uncompressed CRC-32
+    HEAD = struct.Struct("<QQQI")
+
+
+assert MSG.HEAD.size == MSG.PAYLOAD and MSG.HEAD.size - RECORD_HEAD == MSG.MIN_LENGTH == 22
 
 _REC = struct.Struct("<BQ")
 _U32 = struct.Struct("<I")

@@ -28,7 +28,7 @@ import numpy as np
 
 from tactilecli.errors import CorruptRecordingError, RecordingError
 from tactilecli.recording import _compiled
-from tactilecli.recording._mcap import MAGIC, OP
+from tactilecli.recording._mcap import CHUNK, MAGIC, MSG, OP, RECORD_HEAD
 
 try:  # python-isal's CRC-32 (same polynomial as zlib's) is ~10x faster on x86 with PCLMUL
     from isal.isal_zlib import crc32 as _crc32
@@ -41,8 +41,6 @@ _U16 = struct.Struct("<H")
 _U32 = struct.Struct("<I")
 _U64 = struct.Struct("<Q")
 _REC = struct.Struct("<BQ")
-_MSG = struct.Struct("<HIQQ")
-_CHUNK = struct.Struct("<QQQI")
 _IDX = struct.Struct("<HI")
 _MAX_UNCOMPRESSED = 1 << 32  # 4 GiB: larger chunk sizes are taken as corruption
 _PARALLEL_BYTES = 8 << 20  # decompress in threads above this much chunk data
@@ -205,9 +203,9 @@ class _Walker:
         """Parse a Chunk record's header; the payload stays in the file buffer."""
         where = f"{self.name}: chunk at offset {offset}"
         cur.where = where
-        cur.need(_CHUNK.size)
-        _start, _end, usize, crc = _CHUNK.unpack_from(cur.data, cur.pos)
-        cur.pos += _CHUNK.size
+        cur.need(CHUNK.HEAD.size)
+        _start, _end, usize, crc = CHUNK.HEAD.unpack_from(cur.data, cur.pos)
+        cur.pos += CHUNK.HEAD.size
         compression = cur.string()
         clen = cur.u64()
         cur.need(clen)
@@ -343,7 +341,7 @@ class _Walker:
         ends = bases + np.fromiter((r.usize for r in refs), dtype=np.int64, count=len(refs))
         known = np.zeros(1 << 16, dtype=np.uint8)
         known[list(self.channels)] = 1
-        cap = int(((ends - bases) // 31 + 1).sum())  # a Message record takes at least 31 bytes
+        cap = int(((ends - bases) // MSG.PAYLOAD + 1).sum())  # a Message record takes at least MSG.PAYLOAD bytes
         offs = np.empty(cap, dtype=np.int64)  # untouched pages cost nothing
         cids = np.empty(cap, dtype=np.uint16)
         first = np.empty(len(refs) + 1, dtype=np.int64)
@@ -390,26 +388,27 @@ class _Walker:
         usize = np.array([r.usize for r in refs], dtype=np.int64)
         base = np.array(bases, dtype=np.int64)
         local_u = np.concatenate(offs_l)
-        bad = local_u > (usize[chunk_all] - 31).clip(0).astype(np.uint64)
+        bad = local_u > (usize[chunk_all] - MSG.PAYLOAD).clip(0).astype(np.uint64)
         if bad.any():
             k = int(chunk_all[np.argmax(bad)])
             raise CorruptRecordingError(
                 f"{self.name}: chunk at offset {refs[k].offset}: a message index points outside the chunk"
             )
         offs = local_u.astype(np.int64) + base[chunk_all]
+        head = MSG.CHANNEL + 2  # opcode, length, channel
         win = np.lib.stride_tricks.as_strided(
-            buf, shape=(max(buf.shape[0] - 10, 0), 11), strides=(1, 1), writeable=False
+            buf, shape=(max(buf.shape[0] - head + 1, 0), head), strides=(1, 1), writeable=False
         )
         heads = win[offs]
-        lens = np.ascontiguousarray(heads[:, 1:9]).view("<u8").reshape(-1)
-        rec_cid = heads[:, 9].astype(np.int64) | (heads[:, 10].astype(np.int64) << 8)
+        lens = np.ascontiguousarray(heads[:, MSG.LENGTH : MSG.LENGTH + 8]).view("<u8").reshape(-1)
+        rec_cid = heads[:, MSG.CHANNEL].astype(np.int64) | (heads[:, MSG.CHANNEL + 1].astype(np.int64) << 8)
         ok = (
-            (heads[:, 0] == OP.MESSAGE)
+            (heads[:, MSG.OPCODE] == OP.MESSAGE)
             & (rec_cid == cid_all)
-            & (lens >= 22)
+            & (lens >= MSG.MIN_LENGTH)
             & (lens <= usize[chunk_all].astype(np.uint64))
         )
-        ends = offs + 9 + lens.astype(np.int64)
+        ends = offs + RECORD_HEAD + lens.astype(np.int64)
         ok &= ends <= base[chunk_all] + usize[chunk_all]
         if not ok.all():
             k = int(chunk_all[np.argmin(ok)])
@@ -445,15 +444,15 @@ class _Walker:
     def _walk_inner(self, records: bytearray, buf: np.ndarray, pos: int, end: int, where: str) -> None:
         per_channel: dict[int, list[int]] = {}
         while pos < end:
-            if pos + 9 > end:
+            if pos + RECORD_HEAD > end:
                 raise CorruptRecordingError(f"{where}: record header runs past the chunk end (at {pos})")
             op, length = _REC.unpack_from(records, pos)
-            body = pos + 9
+            body = pos + RECORD_HEAD
             if length > end - body:
                 raise CorruptRecordingError(f"{where}: record at {pos} runs past the chunk end (length {length})")
             cur = _Cursor(records, body, body + length, where)
             if op == OP.MESSAGE:
-                cur.need(22)
+                cur.need(MSG.MIN_LENGTH)
                 cid = _U16.unpack_from(records, body)[0]
                 if cid not in self.channels:
                     raise CorruptRecordingError(f"{where}: message at {pos} on unknown channel {cid}")
@@ -617,7 +616,7 @@ def scan_mcap(path: Path) -> Scan:
         elif data[:16].startswith(b"SQLite format"):
             hint = " (a rosbag2 sqlite3 file: pass the bag's folder, the one with metadata.yaml)"
         raise RecordingError(f"{name}: not an MCAP file (starts with {head!r}, expected {MAGIC!r}){hint}")
-    complete = len(data) >= 2 * len(MAGIC) + 9 and data[-len(MAGIC) :] == MAGIC
+    complete = len(data) >= 2 * len(MAGIC) + RECORD_HEAD and data[-len(MAGIC) :] == MAGIC
     w = _Walker(path, data)
     profile = library = ""
     pos, end = len(MAGIC), len(data)
@@ -636,11 +635,11 @@ def scan_mcap(path: Path) -> Scan:
         pending_chunk, pending_idx = None, []
 
     while pos < end:
-        if end - pos < 9:
+        if end - pos < RECORD_HEAD:
             truncated_at = pos
             break
         op, length = _REC.unpack_from(data, pos)
-        body = pos + 9
+        body = pos + RECORD_HEAD
         if length > end - body:
             if complete:
                 raise CorruptRecordingError(
@@ -686,11 +685,11 @@ def scan_mcap(path: Path) -> Scan:
             elif op == OP.CHANNEL:
                 w.channel(cur)
             elif op == OP.MESSAGE:
-                cur.need(22)
+                cur.need(MSG.MIN_LENGTH)
                 cid = _U16.unpack_from(data, body)[0]
                 if cid not in w.channels:
                     raise CorruptRecordingError(f"{where}: message on unknown channel {cid}")
-                rec = np.frombuffer(data, dtype=np.uint8, count=9 + length, offset=pos)
+                rec = np.frombuffer(data, dtype=np.uint8, count=RECORD_HEAD + length, offset=pos)
                 w._msgs(cid).parts.append((rec, np.zeros(1, dtype=np.int64)))
             elif op == OP.METADATA:
                 mname = cur.string()
