@@ -85,9 +85,10 @@ def register(app: typer.Typer, groups: dict[str, typer.Typer]) -> None:
             console.print(f"ingested {summary['n_trials']} trials ({splits}){skipped}", soft_wrap=True)
             console.print(
                 f"{summary['n_windows']} windows ({summary['n_valid']} valid), {summary['n_mics']} mics at "
-                f"{summary['sample_rate']} Hz, {summary['time_s']:.1f} s, into {summary['dataset']}",
+                f"{summary['sample_rate']} Hz, {summary['time_s']:.1f} s",
                 soft_wrap=True,
             )
+            console.print(f"into {summary['dataset']}", soft_wrap=True)
         n_default = summary.get("split_origins", {}).get("default", 0)
         if n_default:
             console.print(f"{n_default} trial{'s' if n_default != 1 else ''} without a recorded split went to "

@@ -2,15 +2,13 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
-from contextlib import ExitStack, contextmanager
 from enum import Enum
 from pathlib import Path
 from typing import Annotated, Any
 
 import typer
 
-from tactilecli.cli._common import cli_command, console, emit_json, progress_bar
+from tactilecli.cli._common import cli_command, console, emit_json, lazy_progress, progress_bar
 from tactilecli.errors import ConfigError
 
 __all__ = ["register"]
@@ -41,20 +39,8 @@ class Suite(str, Enum):
     all = "all"
 
 
-@contextmanager
-def _bar(name: str, quiet: bool) -> Iterator[Callable[[int, int | None, str], None]]:
-    """A ProgressFn drawn as a Rich bar, opened at the first report (so its total is known)."""
-    with ExitStack() as stack:
-        state: dict[str, Any] = {"advance": None, "done": 0}
-
-        def cb(done: int, total: int | None, status: str) -> None:
-            if state["advance"] is None:
-                state["advance"] = stack.enter_context(progress_bar(name, total, disable=quiet))
-                state["done"] = 0
-            state["advance"](max(0, done - state["done"]), status=status)
-            state["done"] = max(state["done"], done)
-
-        yield cb
+#: A ProgressFn drawn as a Rich bar, opened at the first report (so its total is known).
+_bar = lazy_progress
 
 
 def _open_inputs(run: Path, dataset: Path, split: str) -> tuple[Any, Any]:
@@ -131,7 +117,7 @@ def train_rep_cmd(
             overrides[key] = value
     if modalities is not None:
         overrides["model.modalities"] = [m.strip() for m in modalities.split(",") if m.strip()]
-    with _bar("train-rep", json_out) as cb:
+    with lazy_progress("train-rep", json_out) as cb:
         result = train_rep(dataset, out, preset=preset.value, seed=seed, overrides=overrides, resume=resume, on_progress=cb)
     last = result["epochs"][-1] if result["epochs"] else None
     if json_out:
@@ -178,8 +164,8 @@ def decode_cmd(
 ) -> None:
     """Decode each trial's properties with a vocabulary's prompts; accuracy per axis.
 
-    The terminal shows the accuracy and the first 10 trials as axis=predicted class, with (!true
-    class) after a wrong one: content=liquid(!empty) was decoded liquid, the trial is empty. The
+    The terminal shows the accuracy and the first 10 trials, one per line, the predicted class per
+    axis with !true after a wrong one: liquid!empty was decoded liquid, the trial is empty. The
     winning prompt and its cosine margin per axis are in --json and RUN/decode/<vocab>-<split>.json
     (with --stream: accuracy per time step, RUN/stream/<split>.json).
     """
@@ -206,12 +192,18 @@ def decode_cmd(
         return
     console.print(f"{doc['vocab']} on {split.value}: {doc['n_trials']} trials")
     console.print(f"accuracy  {_acc_line(doc['accuracy'])}", soft_wrap=True)
-    if any(t[a]["pred"] != t[a]["true"] for t in doc["trials"][:10] for a in ("content", "fill", "material", "rigidity")):
-        console.print("  axis=predicted, (!true) after a wrong one", markup=False)
-    for t in doc["trials"][:10]:
-        cells = [f"{a}={t[a]['pred']}{'' if t[a]['pred'] == t[a]['true'] else '(!' + t[a]['true'] + ')'}" for a in
-                 ("content", "fill", "material", "rigidity")]
-        console.print(f"  {t['trial_id']}: " + " ".join(cells), soft_wrap=True)
+    axes = ("content", "fill", "material", "rigidity")
+    shown = doc["trials"][:10]
+    rows = [[t["trial_id"]] + [t[a]["pred"] + ("" if t[a]["pred"] == t[a]["true"] else "!" + t[a]["true"])
+                               for a in axes] for t in shown]
+    if rows:
+        head = ["trial", *axes]
+        widths = [max(len(r[i]) for r in [head, *rows]) for i in range(len(head))]
+        for r in [head, *rows]:  # one trial per line, columns padded (80 columns for catalogue ids)
+            console.print("  " + "  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip(), soft_wrap=True,
+                          markup=False)
+        if any("!" in c for r in rows for c in r[1:]):
+            console.print("  predicted!true after a wrong one", markup=False)
     if len(doc["trials"]) > 10:
         console.print(f"  ... {len(doc['trials']) - 10} more (use --json)")
 

@@ -116,7 +116,7 @@ def test_help_texts_name_what_exists() -> None:
     assert all(name in policy_help for name in PRESETS) and "tiny (a smoke test" in policy_help
     assert "tiny: a smoke test" in help_text("train-rep")
     decode = help_text("decode")
-    assert "(!true" in decode and "--json" in decode
+    assert "!true after a wrong one" in decode and "--json" in decode
 
 
 def test_help_imports_no_heavy_library() -> None:
