@@ -25,7 +25,8 @@ from tactilecli.dataset import Dataset, open_dataset
 from tactilecli.errors import ConfigError, DatasetError, ModelError
 from tactilecli.labels import AXES, AXIS_CLASSES, EP_ORDER
 from tactilecli.text import Vocabulary, embed_texts, resolve_vocab
-from tactilecli.train.checkpoint import LoadedRun, load_run, write_json
+from tactilecli.jsonio import atomic_path, write_json
+from tactilecli.train.checkpoint import LoadedRun, load_run
 from tactilecli.train.data import TrialIndex, build_index
 from tactilecli.train.predict import Predictions, accuracy, classify, predict, predict_prefixes
 
@@ -263,8 +264,6 @@ def embed(run: LoadedRun | str | os.PathLike[str], dataset: Dataset | str | os.P
             ("rank", pa.int32()), ("window_index", pa.int64()), ("start_s", pa.float64()), ("end_s", pa.float64()),
             ("modality", pa.string()), ("ep", pa.string()), ("score", pa.float32())]))),
     })
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f"{path.name}.partial-{os.getpid()}")
-    pq.write_table(table, tmp)
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        pq.write_table(table, tmp)
     return path

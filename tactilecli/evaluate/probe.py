@@ -174,7 +174,7 @@ def probe(dataset: Dataset | str | os.PathLike[str], *, out: str | os.PathLike[s
         "majority": majority_row,
     }
     if out is not None:
-        from tactilecli.train.checkpoint import write_json
+        from tactilecli.jsonio import write_json
 
         root = Path(out)
         if root.exists() and not root.is_dir():

@@ -108,9 +108,9 @@ def embed_texts(texts: list[str], *, use_cache: bool = True) -> np.ndarray:
         if use_cache:
             from safetensors.numpy import save_file
 
-            path.parent.mkdir(parents=True, exist_ok=True)
-            tmp = path.with_suffix(f".partial-{os.getpid()}")
-            save_file({"embeddings": table}, str(tmp), metadata={"model": model_id(), "n": str(len(unique))})
-            os.replace(tmp, path)
+            from tactilecli.jsonio import atomic_path
+
+            with atomic_path(path) as tmp:
+                save_file({"embeddings": table}, str(tmp), metadata={"model": model_id(), "n": str(len(unique))})
     index = {t: i for i, t in enumerate(unique)}
     return np.ascontiguousarray(table[[index[t] for t in texts]])

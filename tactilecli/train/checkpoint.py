@@ -6,7 +6,6 @@ Nothing here pickles: tensors go to safetensors, everything else to JSON. A file
 
 from __future__ import annotations
 
-import json
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -15,7 +14,9 @@ from typing import Any
 import torch
 from safetensors.torch import load_file, save_file
 
+from tactilecli import jsonio
 from tactilecli.errors import ModelError
+from tactilecli.jsonio import write_json
 from tactilecli.labels import AXES
 from tactilecli.models import ModelConfig, TactileRepModel
 from tactilecli.train.data import Normaliser
@@ -25,36 +26,25 @@ __all__ = [
     "RUN_FORMAT",
     "load_run",
     "load_state",
-    "read_json",
     "save_state",
-    "write_json",
     "write_tensors",
 ]
 
 RUN_FORMAT = "tactilecli-rep-run"
 
 
-def write_json(path: Path, doc: Any) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f"{path.name}.partial-{os.getpid()}")
-    tmp.write_text(json.dumps(doc, indent=2) + "\n")
-    os.replace(tmp, path)
-
-
 def read_json(path: Path) -> Any:
-    try:
-        return json.loads(path.read_text())
-    except FileNotFoundError as exc:
-        raise ModelError(f"{path}: missing") from exc
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ModelError(f"{path}: not valid JSON ({exc})") from exc
+    """:func:`tactilecli.jsonio.read_json` with :class:`ModelError` (a run's file).
+
+    ``read_json`` and ``write_json`` are importable from here for :mod:`tactilecli.evaluate.experiment`;
+    every other module imports :mod:`tactilecli.jsonio`.
+    """
+    return jsonio.read_json(path, error=ModelError)
 
 
 def write_tensors(path: Path, tensors: dict[str, torch.Tensor], metadata: dict[str, str] | None = None) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f"{path.name}.partial-{os.getpid()}")
-    save_file({k: v.detach().contiguous().cpu() for k, v in tensors.items()}, str(tmp), metadata=metadata)
-    os.replace(tmp, path)
+    with jsonio.atomic_path(path) as tmp:
+        save_file({k: v.detach().contiguous().cpu() for k, v in tensors.items()}, str(tmp), metadata=metadata)
 
 
 def _read_tensors(path: Path) -> dict[str, torch.Tensor]:
@@ -142,9 +132,7 @@ def load_run(run: str | os.PathLike[str]) -> LoadedRun:
     if not (path / "model.safetensors").is_file():
         hint = " (training did not finish; continue it with `train-rep --resume`)" if (path / "checkpoints").is_dir() else ""
         raise ModelError(f"{path}: no model.safetensors{hint}")
-    config = read_json(path / "config.json")
-    if not isinstance(config, dict) or config.get("format") != RUN_FORMAT:
-        raise ModelError(f"{path / 'config.json'}: format {config.get('format') if isinstance(config, dict) else None!r} (expected {RUN_FORMAT!r})")
+    config = jsonio.read_doc(path / "config.json", RUN_FORMAT, error=ModelError)
     try:
         mcfg = ModelConfig.from_json(config["model"])
     except KeyError as exc:

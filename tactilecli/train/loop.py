@@ -13,7 +13,6 @@ from __future__ import annotations
 import math
 import os
 import time
-from collections.abc import Callable
 from contextlib import nullcontext
 from pathlib import Path
 from typing import Any
@@ -25,16 +24,16 @@ import torch.distributed as dist
 from tactilecli.dataset import Dataset, open_dataset
 from tactilecli.errors import ConfigError, DatasetError, ModelError
 from tactilecli.labels import AXES, AXIS_CLASSES
+from tactilecli.jsonio import read_json, write_json
 from tactilecli.models import TactileRepModel, ce_loss, triplet_loss
+from tactilecli.progress import ProgressFn
 from tactilecli.text import TRAINING_PROMPTS, embed_texts, model_id
-from tactilecli.train.checkpoint import RUN_FORMAT, load_state, read_json, save_state, write_json, write_tensors
+from tactilecli.train.checkpoint import RUN_FORMAT, load_state, save_state, write_tensors
 from tactilecli.train.config import resolve_config, train_config_json
 from tactilecli.train.data import Normaliser, build_index, collate, stratified_split
 from tactilecli.train.predict import accuracy, classify, predict
 
 __all__ = ["ProgressFn", "class_anchor_texts", "train_rep"]
-
-ProgressFn = Callable[[int, int | None, str], None]
 
 
 def class_anchor_texts() -> dict[str, torch.Tensor]:
@@ -142,7 +141,7 @@ def train_rep(
     torch.set_num_threads(threads)
 
     model = TactileRepModel(mcfg)
-    model.channels_last = tcfg.channels_last  # type: ignore[attr-defined]
+    model.channels_last = tcfg.channels_last
     if tcfg.compile:
         for name in list(model.encoders):
             model.encoders[name] = torch.compile(model.encoders[name])  # type: ignore[assignment]
@@ -209,7 +208,7 @@ def train_rep(
     if rank == 0:
         write_tensors(run / "model.safetensors", model.state_dict(), metadata={"format": RUN_FORMAT})
         if not history:
-            history = read_json(run / "metrics.json")["epochs"]
+            history = read_json(run / "metrics.json", error=ModelError)["epochs"]
     if world > 1:
         dist.barrier()
         dist.destroy_process_group()
@@ -224,7 +223,7 @@ def _prepare_run(run: Path, config: dict[str, Any], resume: bool) -> None:
     if cfg_file.is_file():
         if not resume:
             raise ConfigError(f"--out {run}: already holds a run (config.json); pass --resume to continue it or choose another --out")
-        old = read_json(cfg_file)
+        old = read_json(cfg_file, error=ModelError)
         diffs = [k for k in ("preset", "seed", "model", "training", "data") if old.get(k) != _plain(config.get(k))]
         if diffs:
             raise ConfigError(
