@@ -2,8 +2,7 @@
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from tactilecli._lazy import lazy_exports
 
 # Lazy re-exports: importing the package (the CLI does, for --help) must not import torch.
 _EXPORTS: dict[str, str] = {
@@ -16,11 +15,4 @@ _EXPORTS: dict[str, str] = {
     "preset_config": "tactilecli.policy.act.configuration",
 }
 
-__all__ = sorted(_EXPORTS)
-
-
-def __getattr__(name: str) -> Any:
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    return getattr(importlib.import_module(module), name)
+__all__, __getattr__ = lazy_exports(__name__, _EXPORTS)
