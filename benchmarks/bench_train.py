@@ -41,7 +41,7 @@ def _step_time(cfg: ModelConfig, batch: dict[str, torch.Tensor], repeats: int, *
                channels_last: bool = False) -> float:
     torch.manual_seed(0)
     model = TactileRepModel(cfg).train()
-    model.channels_last = channels_last  # type: ignore[attr-defined]
+    model.channels_last = channels_last
     anchors = {a: torch.nn.functional.normalize(torch.randn(len(AXIS_CLASSES[a]), cfg.d_obj), dim=1) for a in AXES}
     opt = torch.optim.Adam(model.parameters(), lr=1e-3)
     ctx = torch.autocast("cpu", dtype=torch.bfloat16) if amp else nullcontext()

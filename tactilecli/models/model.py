@@ -95,6 +95,9 @@ class TactileRepModel(nn.Module):
         self.register_buffer("text_proj", text_projection(c.d_obj, c.text_dim, c.text_proj_seed), persistent=False)
         #: multiplier of ``select_noise`` set by the training loop (its annealing schedule); 1 by default
         self.noise_scale = 1.0
+        #: feed the vibrotactile encoder channels_last tensors (``training.channels_last``, set by the
+        #: training loop); False by default
+        self.channels_last = False
 
     # ---- tokens -------------------------------------------------------------------------
     def encode_windows(self, batch: dict[str, torch.Tensor], modality: str, rows: torch.Tensor | None = None) -> torch.Tensor:
@@ -102,8 +105,8 @@ class TactileRepModel(nn.Module):
         x = batch[_INPUTS[modality]]
         if rows is not None:
             x = x[rows]
-        if modality == "vibro":
-            x = x.contiguous(memory_format=torch.channels_last) if self.config.extra.get("channels_last") else x
+        if modality == "vibro" and self.channels_last:
+            x = x.contiguous(memory_format=torch.channels_last)
         return self.token_norms[modality](self.encoders[modality](x))
 
     def token_grid(self, batch: dict[str, torch.Tensor], chunk: int = 0) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
