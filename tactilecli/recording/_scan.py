@@ -223,72 +223,48 @@ class _Walker:
         Uncompressed chunks are used in place (in the file buffer); compressed ones are
         decompressed into one shared buffer. Messages are then located for all chunks at once.
         """
+        big, placed = self._place(refs)
+        for err in self._inflate_all(refs, placed, big):
+            if err is not None:
+                raise err
+        self.chunk_count += len(refs)
+        arrays = {id(self.data): np.frombuffer(self.data, dtype=np.uint8), id(big): big}
+        if _compiled.enabled() and self._locate_compiled(refs, placed, arrays):
+            return
+        self._locate_numpy(refs, placed, arrays, big)
+
+    def _place(self, refs: list[_ChunkRef]) -> tuple[np.ndarray, list[tuple[Any, int]]]:
+        """One buffer for every compressed chunk's records, and where each chunk's records lie:
+        (buffer, start) - the file buffer for uncompressed chunks, the new one for the others."""
         total = sum(r.usize for r in refs if r.compression)
         try:
             big = np.empty(total, dtype=np.uint8)  # not zero-filled: every byte is decompressed into
         except MemoryError:
             raise RecordingError(f"{self.name}: chunks claim {total} bytes uncompressed; not enough memory") from None
-        mv = memoryview(big)
-        data = memoryview(self.data)
         base = 0
-        placed: list[tuple[Any, int]] = []  # (buffer, start of the chunk's records in it)
+        placed: list[tuple[Any, int]] = []
         for r in refs:
             if r.compression == "":
                 placed.append((self.data, r.start))
             else:
                 placed.append((big, base))
                 base += r.usize
+        return big, placed
 
+    def _inflate_all(self, refs: list[_ChunkRef], placed: list[tuple[Any, int]],
+                     big: np.ndarray) -> list[CorruptRecordingError | None]:
+        """Decompress and CRC-check every chunk (in threads for big files); one error or None each."""
+        mv = memoryview(big)
+        data = memoryview(self.data)
         src_addr = _address(self.data)
         big_addr = big.ctypes.data
 
         def inflate(k: int) -> CorruptRecordingError | None:
-            r = refs[k]
-            where = f"{self.name}: chunk at offset {r.offset}"
+            r, b0 = refs[k], placed[k][1]
             payload = data[r.start : r.start + r.clen]
             if r.compression == "":
-                if r.clen != r.usize:
-                    return CorruptRecordingError(
-                        f"{where}: uncompressed chunk holds {r.clen} bytes, header says {r.usize}"
-                    )
-                out = payload
-            else:
-                b0 = placed[k][1]
-                out = mv[b0 : b0 + r.usize]
-            if r.compression and not (
-                src_addr and r.usize and _NATIVE.into(r.compression, src_addr + r.start, r.clen, big_addr + b0, r.usize)
-            ):
-                try:
-                    if r.compression == "zstd":
-                        import zstandard
-
-                        with zstandard.ZstdDecompressor().stream_reader(payload, read_across_frames=True) as reader:
-                            got = reader.readinto(out) if r.usize else 0
-                            if got == r.usize and reader.read(1):
-                                got += 1
-                    else:
-                        import lz4.frame
-
-                        dec = lz4.frame.LZ4FrameDecompressor()
-                        raw = dec.decompress(bytes(payload), max_length=r.usize)
-                        got = len(raw) + (0 if dec.eof else 1)
-                        if got == r.usize:
-                            out[:] = raw
-                except Exception as exc:  # zstd.ZstdError, lz4 RuntimeError: both mean damaged bytes
-                    err = CorruptRecordingError(f"{where}: {r.compression} data does not decompress ({exc})")
-                    err.__cause__ = exc
-                    return err
-                if got != r.usize:
-                    return CorruptRecordingError(
-                        f"{where}: decompressed to {'more than ' if got > r.usize else ''}{got} bytes, header says {r.usize}"
-                    )
-            if r.crc != 0:
-                computed = _crc32(out)
-                if computed != r.crc:
-                    return CorruptRecordingError(
-                        f"{where}: CRC mismatch (stored 0x{r.crc:08x}, computed 0x{computed:08x})"
-                    )
-            return None
+                return _check_plain(r, payload, self.name)
+            return _inflate(r, payload, mv[b0 : b0 + r.usize], src_addr, big_addr + b0, self.name)
 
         # zstd, lz4 and crc32 release the GIL: big files decompress on all cores.
         work = sum(r.usize for r in refs)
@@ -299,17 +275,12 @@ class _Walker:
             # One task per thread, every workers-th chunk each: no per-chunk hand-off.
             with ThreadPoolExecutor(max_workers=workers) as pool:
                 got = list(pool.map(lambda w: [inflate(k) for k in range(w, len(refs), workers)], range(workers)))
-            errors = [got[k % workers][k // workers] for k in range(len(refs))]
-        else:
-            errors = [inflate(k) for k in range(len(refs))]
-        for err in errors:
-            if err is not None:
-                raise err
-        self.chunk_count += len(refs)
-        arrays = {id(self.data): np.frombuffer(self.data, dtype=np.uint8), id(big): big}
-        if _compiled.enabled() and self._locate_compiled(refs, placed, arrays):
-            return
-        # Chunks whose indexes tile them exactly take the vectorised path; others are walked.
+            return [got[k % workers][k // workers] for k in range(len(refs))]
+        return [inflate(k) for k in range(len(refs))]
+
+    def _locate_numpy(self, refs: list[_ChunkRef], placed: list[tuple[Any, int]], arrays: dict[int, np.ndarray],
+                      big: np.ndarray) -> None:
+        """Chunks whose indexes tile them exactly take the vectorised path; others are walked."""
         indexed = [k for k, r in enumerate(refs) if r.indexes]
         for k, r in enumerate(refs):
             if not r.indexes:
@@ -369,25 +340,57 @@ class _Walker:
         chunk, and records do not overlap. A chunk whose indexed records do not cover it exactly
         (schemas or channels inside, unindexed messages) has its gaps walked record by record.
         """
+        entries = self._index_entries(refs)
+        if entries is None:
+            for r, b0 in zip(refs, bases, strict=True):
+                self._walk_inner(records, buf, b0, b0 + r.usize, f"{self.name}: chunk at offset {r.offset}")
+            return
+        cids, cid_all, chunk_all, local_u = entries
+        usize = np.array([r.usize for r in refs], dtype=np.int64)
+        base = np.array(bases, dtype=np.int64)
+        offs, ends = self._check_targets(buf, refs, usize, base, cid_all, chunk_all, local_u)
+        order = np.argsort(offs, kind="stable")
+        so, se = offs[order], ends[order]
+        if (so[1:] < se[:-1]).any():
+            k = int(chunk_all[order][1:][np.argmax(so[1:] < se[:-1])])
+            raise CorruptRecordingError(f"{self.name}: chunk at offset {refs[k].offset}: message index entries overlap")
+        covered = np.zeros(len(refs), dtype=np.int64)  # bytes of each chunk its indexed records span
+        firsts = np.flatnonzero(np.r_[True, chunk_all[1:] != chunk_all[:-1]])
+        covered[chunk_all[firsts]] = np.add.reduceat(ends - offs, firsts)  # chunk_all runs chunk by chunk
+        for k in np.nonzero(covered != usize)[0].tolist():
+            self._walk_gaps(records, buf, refs[k], bases[k], so[chunk_all[order] == k], se[chunk_all[order] == k])
+        unknown = set(cids) - set(self.channels)
+        if unknown:
+            raise CorruptRecordingError(f"{self.name}: message index for unknown channel {min(unknown)}")
+        # Each channel's messages in file (= write) order, so jumps back in time stay visible.
+        cs = cid_all[order]
+        for cid in sorted(set(cids)):
+            self._msgs(cid).parts.append((buf, so[cs == cid]))
+
+    def _index_entries(self, refs: list[_ChunkRef]) -> tuple[list[int], np.ndarray, np.ndarray, np.ndarray] | None:
+        """Every index entry of these chunks: (the indexed channels, then per entry its channel,
+        its chunk's position in ``refs`` and its record's offset in the chunk, uint64); None
+        where the chunks' indexes list no message."""
         offs_l, cids, chunks, counts = [], [], [], []
         for k, r in enumerate(refs):
             for cid, pos, n in r.indexes:
                 if n:
                     e = np.frombuffer(self.data, dtype="<u8", count=2 * n, offset=pos).reshape(n, 2)
-                    offs_l.append(e[:, 1])
+                    offs_l.append(e[:, 1])  # (log time, offset) pairs
                     cids.append(cid)
                     chunks.append(k)
                     counts.append(n)
         if not offs_l:
-            for r, b0 in zip(refs, bases, strict=True):
-                self._walk_inner(records, buf, b0, b0 + r.usize, f"{self.name}: chunk at offset {r.offset}")
-            return
+            return None
         counts_a = np.asarray(counts, dtype=np.int64)
         cid_all = np.repeat(np.asarray(cids, dtype=np.int64), counts_a)
         chunk_all = np.repeat(np.asarray(chunks, dtype=np.int64), counts_a)
-        usize = np.array([r.usize for r in refs], dtype=np.int64)
-        base = np.array(bases, dtype=np.int64)
-        local_u = np.concatenate(offs_l)
+        return cids, cid_all, chunk_all, np.concatenate(offs_l)
+
+    def _check_targets(self, buf: np.ndarray, refs: list[_ChunkRef], usize: np.ndarray, base: np.ndarray,
+                       cid_all: np.ndarray, chunk_all: np.ndarray, local_u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(start, end) in ``buf`` of each indexed record, checked to be a Message of the indexed
+        channel that lies inside its chunk."""
         bad = local_u > (usize[chunk_all] - MSG.PAYLOAD).clip(0).astype(np.uint64)
         if bad.any():
             k = int(chunk_all[np.argmax(bad)])
@@ -399,7 +402,7 @@ class _Walker:
         win = np.lib.stride_tricks.as_strided(
             buf, shape=(max(buf.shape[0] - head + 1, 0), head), strides=(1, 1), writeable=False
         )
-        heads = win[offs]
+        heads = win[offs]  # the first `head` bytes of every indexed record, without an index array
         lens = np.ascontiguousarray(heads[:, MSG.LENGTH : MSG.LENGTH + 8]).view("<u8").reshape(-1)
         rec_cid = heads[:, MSG.CHANNEL].astype(np.int64) | (heads[:, MSG.CHANNEL + 1].astype(np.int64) << 8)
         ok = (
@@ -415,31 +418,17 @@ class _Walker:
             raise CorruptRecordingError(
                 f"{self.name}: chunk at offset {refs[k].offset}: message index does not match the chunk's records"
             )
-        order = np.argsort(offs, kind="stable")
-        so, se = offs[order], ends[order]
-        if (so[1:] < se[:-1]).any():
-            k = int(chunk_all[order][1:][np.argmax(so[1:] < se[:-1])])
-            raise CorruptRecordingError(f"{self.name}: chunk at offset {refs[k].offset}: message index entries overlap")
-        covered = np.zeros(len(refs), dtype=np.int64)
-        firsts = np.flatnonzero(np.r_[True, chunk_all[1:] != chunk_all[:-1]])
-        covered[chunk_all[firsts]] = np.add.reduceat(ends - offs, firsts)  # chunk_all runs chunk by chunk
-        for k in np.nonzero(covered != usize)[0].tolist():
-            r, b0 = refs[k], bases[k]
-            mask = chunk_all[order] == k
-            ko, ke = so[mask], se[mask]
-            gap_starts = np.concatenate([[b0], ke])
-            gap_ends = np.concatenate([ko, [b0 + r.usize]])
-            for g in np.nonzero(gap_ends > gap_starts)[0].tolist():
-                self._walk_inner(
-                    records, buf, int(gap_starts[g]), int(gap_ends[g]), f"{self.name}: chunk at offset {r.offset}"
-                )
-        unknown = set(cids) - set(self.channels)
-        if unknown:
-            raise CorruptRecordingError(f"{self.name}: message index for unknown channel {min(unknown)}")
-        # Each channel's messages in file (= write) order, so jumps back in time stay visible.
-        cs = cid_all[order]
-        for cid in sorted(set(cids)):
-            self._msgs(cid).parts.append((buf, so[cs == cid]))
+        return offs, ends
+
+    def _walk_gaps(self, records: Any, buf: np.ndarray, r: _ChunkRef, b0: int, ko: np.ndarray, ke: np.ndarray) -> None:
+        """Walk, record by record, what the chunk's indexed records (sorted: starts ``ko``, ends
+        ``ke``) leave uncovered of it (the chunk's records start at ``b0``)."""
+        gap_starts = np.concatenate([[b0], ke])
+        gap_ends = np.concatenate([ko, [b0 + r.usize]])
+        for g in np.nonzero(gap_ends > gap_starts)[0].tolist():
+            self._walk_inner(
+                records, buf, int(gap_starts[g]), int(gap_ends[g]), f"{self.name}: chunk at offset {r.offset}"
+            )
 
     def _walk_inner(self, records: bytearray, buf: np.ndarray, pos: int, end: int, where: str) -> None:
         per_channel: dict[int, list[int]] = {}
@@ -477,6 +466,66 @@ class _ChunkRef:
     usize: int
     crc: int
     indexes: list[tuple[int, int, int]]
+
+
+def _check_plain(r: _ChunkRef, payload: memoryview, name: str) -> CorruptRecordingError | None:
+    """An uncompressed chunk: its length against the header, its CRC."""
+    if r.clen != r.usize:
+        return CorruptRecordingError(
+            f"{name}: chunk at offset {r.offset}: uncompressed chunk holds {r.clen} bytes, header says {r.usize}"
+        )
+    return _check_crc(r, payload, name)
+
+
+def _inflate(r: _ChunkRef, payload: memoryview, out: memoryview, src_addr: int, dst_addr: int,
+             name: str) -> CorruptRecordingError | None:
+    """Decompress ``payload`` into exactly ``out`` (at ``dst_addr``; the payload at ``src_addr +
+    r.start``): the C library through ctypes, else the Python binding, which then names the
+    damage; then check the CRC."""
+    if not (src_addr and r.usize and _NATIVE.into(r.compression, src_addr + r.start, r.clen, dst_addr, r.usize)):
+        where = f"{name}: chunk at offset {r.offset}"
+        try:
+            got = _decompress_py(r, payload, out)
+        except Exception as exc:  # zstd.ZstdError, lz4 RuntimeError: both mean damaged bytes
+            err = CorruptRecordingError(f"{where}: {r.compression} data does not decompress ({exc})")
+            err.__cause__ = exc
+            return err
+        if got != r.usize:
+            return CorruptRecordingError(
+                f"{where}: decompressed to {'more than ' if got > r.usize else ''}{got} bytes, header says {r.usize}"
+            )
+    return _check_crc(r, out, name)
+
+
+def _decompress_py(r: _ChunkRef, payload: memoryview, out: memoryview) -> int:
+    """Decompress with the zstandard / lz4 bindings into ``out``; the bytes produced (one more
+    than ``r.usize`` where the data holds more)."""
+    if r.compression == "zstd":
+        import zstandard
+
+        with zstandard.ZstdDecompressor().stream_reader(payload, read_across_frames=True) as reader:
+            got = reader.readinto(out) if r.usize else 0
+            if got == r.usize and reader.read(1):
+                got += 1
+        return int(got)
+    import lz4.frame
+
+    dec = lz4.frame.LZ4FrameDecompressor()
+    raw = dec.decompress(bytes(payload), max_length=r.usize)
+    got = len(raw) + (0 if dec.eof else 1)
+    if got == r.usize:
+        out[:] = raw
+    return got
+
+
+def _check_crc(r: _ChunkRef, out: memoryview, name: str) -> CorruptRecordingError | None:
+    if r.crc != 0:
+        computed = _crc32(out)
+        if computed != r.crc:
+            return CorruptRecordingError(
+                f"{name}: chunk at offset {r.offset}: CRC mismatch (stored 0x{r.crc:08x}, computed 0x{computed:08x})"
+            )
+    return None
 
 
 class _Native:
@@ -600,10 +649,7 @@ def _map_file(path: Path) -> Any:
         raise RecordingError(f"{path}: cannot read ({exc.strerror or exc})") from exc
 
 
-def scan_mcap(path: Path) -> Scan:
-    """Read ``path`` (an MCAP file) into a :class:`Scan`. See the module docstring for errors."""
-    data = _map_file(path)
-    name = str(path)
+def _check_magic(name: str, data: Any) -> None:
     if not len(data):
         raise RecordingError(f"{name}: empty file (expected an MCAP recording)")
     if data[: len(MAGIC)] != MAGIC:
@@ -616,104 +662,136 @@ def scan_mcap(path: Path) -> Scan:
         elif data[:16].startswith(b"SQLite format"):
             hint = " (a rosbag2 sqlite3 file: pass the bag's folder, the one with metadata.yaml)"
         raise RecordingError(f"{name}: not an MCAP file (starts with {head!r}, expected {MAGIC!r}){hint}")
-    complete = len(data) >= 2 * len(MAGIC) + RECORD_HEAD and data[-len(MAGIC) :] == MAGIC
-    w = _Walker(path, data)
-    profile = library = ""
-    pos, end = len(MAGIC), len(data)
-    truncated_at: int | None = None
-    last_good = pos
-    pending_chunk: tuple[int, int, int] | None = None  # (offset, body start, body end)
-    pending_idx: list[tuple[int, int, int]] = []
 
-    refs: list[_ChunkRef] = []
 
-    def flush_chunk() -> None:
-        nonlocal pending_chunk, pending_idx
-        if pending_chunk is not None:
-            off, b0, b1 = pending_chunk
-            refs.append(w.chunk_ref(_Cursor(data, b0, b1, f"{name}: chunk at offset {off}"), off, pending_idx))
-        pending_chunk, pending_idx = None, []
+class _TopLevel:
+    """The walk over the data section's top-level records.
 
-    while pos < end:
-        if end - pos < RECORD_HEAD:
-            truncated_at = pos
-            break
-        op, length = _REC.unpack_from(data, pos)
-        body = pos + RECORD_HEAD
-        if length > end - body:
-            if complete:
-                raise CorruptRecordingError(
-                    f"{name}: record at offset {pos} (opcode 0x{op:02x}) has length {length}, "
-                    f"past the end of the file ({end} bytes)"
-                )
-            truncated_at = pos
-            break
-        if op == OP.MESSAGE_INDEX and length >= 6:  # the common record, parsed without a _Cursor
-            cid, nbytes = _IDX.unpack_from(data, body)
-            if nbytes > length - 6:
-                raise CorruptRecordingError(
-                    f"{name}: record at offset {pos}: field runs past its record (at offset {body + 6})"
-                )
-            if nbytes % 16:
-                raise CorruptRecordingError(
-                    f"{name}: record at offset {pos}: message index length {nbytes} is not a multiple of 16"
-                )
-            if pending_chunk is not None:
-                pending_idx.append((cid, body + 6, nbytes // 16))
-            pos = body + length
-            last_good = pos
-            continue
-        where = f"{name}: record at offset {pos}"
-        cur = _Cursor(data, body, body + length, where)
+    Definitions and metadata go to the :class:`_Walker`; each Chunk is held (:attr:`chunk`) until
+    the Message Index records after it are read, then becomes a :class:`_ChunkRef` in
+    :attr:`refs`. :meth:`run` stops at Data End, at a record cut by the end of a file without
+    a footer (:attr:`truncated_at`), or at the end of the bytes.
+    """
+
+    def __init__(self, w: _Walker, complete: bool) -> None:
+        self.w, self.data, self.name, self.complete = w, w.data, w.name, complete
+        self.profile = self.library = ""
+        self.refs: list[_ChunkRef] = []
+        self.chunk: tuple[int, int, int] | None = None  # (offset, body start, body end)
+        self.chunk_indexes: list[tuple[int, int, int]] = []
+        self.pos = len(MAGIC)
+        self.last_good = self.pos  # end of the last complete record
+        self.truncated_at: int | None = None
+
+    def run(self) -> None:
+        data, end = self.data, len(self.data)
+        while self.pos < end:
+            pos = self.pos
+            if end - pos < RECORD_HEAD:
+                self.truncated_at = pos
+                break
+            op, length = _REC.unpack_from(data, pos)
+            body = pos + RECORD_HEAD
+            if length > end - body:
+                if self.complete:
+                    raise CorruptRecordingError(
+                        f"{self.name}: record at offset {pos} (opcode 0x{op:02x}) has length {length}, "
+                        f"past the end of the file ({end} bytes)"
+                    )
+                self.truncated_at = pos
+                break
+            if op == OP.MESSAGE_INDEX and length >= 6:
+                self.message_index(pos, body, length)
+            elif not self.record(op, pos, body, length):
+                self.last_good = body + length
+                break
+            self.pos = self.last_good = body + length
+        self.flush_chunk()
+
+    def flush_chunk(self) -> None:
+        if self.chunk is not None:
+            off, b0, b1 = self.chunk
+            cur = _Cursor(self.data, b0, b1, f"{self.name}: chunk at offset {off}")
+            self.refs.append(self.w.chunk_ref(cur, off, self.chunk_indexes))
+        self.chunk, self.chunk_indexes = None, []
+
+    def message_index(self, pos: int, body: int, length: int) -> None:
+        """The common record, parsed without a _Cursor."""
+        cid, nbytes = _IDX.unpack_from(self.data, body)
+        if nbytes > length - 6:
+            raise CorruptRecordingError(
+                f"{self.name}: record at offset {pos}: field runs past its record (at offset {body + 6})"
+            )
+        if nbytes % 16:
+            raise CorruptRecordingError(
+                f"{self.name}: record at offset {pos}: message index length {nbytes} is not a multiple of 16"
+            )
+        if self.chunk is not None:
+            self.chunk_indexes.append((cid, body + 6, nbytes // 16))
+
+    def record(self, op: int, pos: int, body: int, length: int) -> bool:
+        """Any other record; False at Data End (the walk stops)."""
+        where = f"{self.name}: record at offset {pos}"
+        cur = _Cursor(self.data, body, body + length, where)
+        w = self.w
         if op == OP.MESSAGE_INDEX:
             cid = cur.u16()
             nbytes = cur.u32()
             cur.need(nbytes)
             if nbytes % 16:
                 raise CorruptRecordingError(f"{where}: message index length {nbytes} is not a multiple of 16")
-            if pending_chunk is not None:
-                pending_idx.append((cid, cur.pos, nbytes // 16))
-        else:
-            flush_chunk()
-            if op == OP.CHUNK:
-                pending_chunk = (pos, body, body + length)
-            elif op == OP.HEADER:
-                profile = cur.string()
-                library = cur.string()
-            elif op == OP.SCHEMA:
-                w.schema(cur)
-            elif op == OP.CHANNEL:
-                w.channel(cur)
-            elif op == OP.MESSAGE:
-                cur.need(MSG.MIN_LENGTH)
-                cid = _U16.unpack_from(data, body)[0]
-                if cid not in w.channels:
-                    raise CorruptRecordingError(f"{where}: message on unknown channel {cid}")
-                rec = np.frombuffer(data, dtype=np.uint8, count=RECORD_HEAD + length, offset=pos)
-                w._msgs(cid).parts.append((rec, np.zeros(1, dtype=np.int64)))
-            elif op == OP.METADATA:
-                mname = cur.string()
-                w.metadata[mname] = cur.str_map()
-            elif op == OP.ATTACHMENT:
-                w.attachments += 1
-            elif op == OP.DATA_END:
-                last_good = body + length
-                break
-            elif op == 0 or 0x10 <= op < 0x80:
-                raise CorruptRecordingError(f"{where}: unknown record opcode 0x{op:02x}")
-        pos = body + length
-        last_good = pos
-    flush_chunk()
-    w.load_chunks(refs)
+            if self.chunk is not None:
+                self.chunk_indexes.append((cid, cur.pos, nbytes // 16))
+            return True
+        self.flush_chunk()
+        if op == OP.CHUNK:
+            self.chunk = (pos, body, body + length)
+        elif op == OP.HEADER:
+            self.profile = cur.string()
+            self.library = cur.string()
+        elif op == OP.SCHEMA:
+            w.schema(cur)
+        elif op == OP.CHANNEL:
+            w.channel(cur)
+        elif op == OP.MESSAGE:
+            cur.need(MSG.MIN_LENGTH)
+            cid = _U16.unpack_from(self.data, body)[0]
+            if cid not in w.channels:
+                raise CorruptRecordingError(f"{where}: message on unknown channel {cid}")
+            rec = np.frombuffer(self.data, dtype=np.uint8, count=RECORD_HEAD + length, offset=pos)
+            w._msgs(cid).parts.append((rec, np.zeros(1, dtype=np.int64)))
+        elif op == OP.METADATA:
+            mname = cur.string()
+            w.metadata[mname] = cur.str_map()
+        elif op == OP.ATTACHMENT:
+            w.attachments += 1
+        elif op == OP.DATA_END:
+            return False
+        elif op == 0 or 0x10 <= op < 0x80:
+            raise CorruptRecordingError(f"{where}: unknown record opcode 0x{op:02x}")
+        return True
+
+
+def scan_mcap(path: Path) -> Scan:
+    """Read ``path`` (an MCAP file) into a :class:`Scan`. See the module docstring for errors."""
+    data = _map_file(path)
+    name = str(path)
+    _check_magic(name, data)
+    complete = len(data) >= 2 * len(MAGIC) + RECORD_HEAD and data[-len(MAGIC) :] == MAGIC
+    w = _Walker(path, data)
+    top = _TopLevel(w, complete)
+    top.run()
+    w.load_chunks(top.refs)
     for cid in w.pending_channels:
         raise CorruptRecordingError(f"{name}: channel {cid} refers to a schema that is not in the file")
-    if truncated_at is None and pos >= end and not complete:
-        truncated_at = end
+    truncated_at = top.truncated_at
+    if truncated_at is None and top.pos >= len(data) and not complete:
+        truncated_at = len(data)
     return Scan(
         path=path,
         size=len(data),
-        profile=profile,
-        library=library,
+        profile=top.profile,
+        library=top.library,
         channels=w.channels,
         messages=w.messages,
         metadata=w.metadata,
@@ -721,7 +799,7 @@ def scan_mcap(path: Path) -> Scan:
         chunk_count=w.chunk_count,
         complete=truncated_at is None,
         truncated_at=truncated_at,
-        last_good_offset=last_good,
+        last_good_offset=top.last_good,
         schema_names={sid: s[0] for sid, s in w.schemas.items()},
         located=w.located,
     )

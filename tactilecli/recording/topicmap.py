@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from tactilecli.errors import TopicMapError
+from tactilecli.recording.topics import TOPICS
 
 __all__ = ["BUILTIN_MAPS", "TOPIC_MAP_SCHEMA", "StreamSource", "TopicMap", "load_topic_map"]
 
@@ -142,9 +143,9 @@ class TopicMap:
 
 _FR2 = "/franka_robot_state_broadcaster/robot_state"
 _FR1 = "/franka_state_controller/franka_states"
-_AUDIO = StreamSource("/tactile/audio")
-_AUDIO_INFO = StreamSource("/tactile/audio_info", required=False)
-_EP = StreamSource("/tactile/ep_event", required=False)
+_AUDIO = StreamSource(TOPICS["audio"][0])
+_AUDIO_INFO = StreamSource(TOPICS["audio_info"][0], required=False)
+_EP = StreamSource(TOPICS["ep_event"][0], required=False)
 
 BUILTIN_MAPS: dict[str, TopicMap] = {
     "tactilecli": TopicMap(
@@ -153,10 +154,10 @@ BUILTIN_MAPS: dict[str, TopicMap] = {
         audio_info=_AUDIO_INFO,
         # the stiffness-frame estimate (K_F_ext_hat_K, what franka_ros's F_ext publishes), else the
         # base-frame one (O_F_ext_hat_K) for drivers and files that have only that
-        wrench=StreamSource("/franka/ee_wrench_k"),
-        wrench_fallback=StreamSource("/franka/ee_wrench"),
-        velocity=StreamSource("/franka/ee_velocity"),
-        joints=StreamSource("/franka/joint_states", required=False),
+        wrench=StreamSource(TOPICS["wrench_k"][0]),
+        wrench_fallback=StreamSource(TOPICS["wrench"][0]),
+        velocity=StreamSource(TOPICS["velocity"][0]),
+        joints=StreamSource(TOPICS["joints"][0], required=False),
         ep_event=_EP,
     ),
     "franka_ros2": TopicMap(

@@ -38,19 +38,9 @@ from tactilecli.recording._generic import build_message
 from tactilecli.recording._mcap import MAGIC, OP, pack_bytes32, pack_map_str, pack_record, pack_str
 from tactilecli.recording.metadata import validate_metadata
 from tactilecli.recording.msgdefs import schema_text, typestore
+from tactilecli.recording.topics import TOPICS
 
 __all__ = ["COMPRESSIONS", "RecordingWriter", "TOPICS"]
-
-#: The toolkit's topic convention (the built-in topic map ``tactilecli``): role -> (topic, type).
-TOPICS: dict[str, tuple[str, str]] = {
-    "audio": ("/tactile/audio", "audio_common_msgs/msg/AudioDataStamped"),
-    "audio_info": ("/tactile/audio_info", "audio_common_msgs/msg/AudioInfo"),
-    "wrench": ("/franka/ee_wrench", "geometry_msgs/msg/WrenchStamped"),
-    "wrench_k": ("/franka/ee_wrench_k", "geometry_msgs/msg/WrenchStamped"),
-    "velocity": ("/franka/ee_velocity", "geometry_msgs/msg/TwistStamped"),
-    "joints": ("/franka/joint_states", "sensor_msgs/msg/JointState"),
-    "ep_event": ("/tactile/ep_event", "tactilecli_msgs/msg/EpEvent"),
-}
 
 COMPRESSIONS = ("zstd", "lz4", "none")
 LIBRARY = "tactilecli recording writer 1"
