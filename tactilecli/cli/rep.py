@@ -6,6 +6,7 @@ from enum import Enum
 from pathlib import Path
 from typing import Annotated, Any
 
+from rich.markup import escape
 import typer
 
 from tactilecli.cli._common import cli_command, console, emit_json, lazy_progress, progress_bar
@@ -126,7 +127,7 @@ def train_rep_cmd(
     if last is not None:
         console.print(f"epoch {last['epoch']}: loss {last['loss']:.4f}  val {_acc_line(last['val_accuracy'])}",
                       soft_wrap=True)  # one record per line: never wrapped mid-field
-    console.print(f"run: [bold]{result['run']}[/]")
+    console.print(f"run: [bold]{escape(str(result['run']))}[/]", soft_wrap=True)
 
 
 @cli_command
@@ -228,7 +229,7 @@ def embed_cmd(
     if json_out:
         emit_json({"path": str(path)})
         return
-    console.print(f"embeddings: [bold]{path}[/]")
+    console.print(f"embeddings: [bold]{escape(str(path))}[/]", soft_wrap=True)
 
 
 @cli_command
@@ -267,7 +268,7 @@ def experiment_cmd(
     for name in docs:
         folder = Path(out) / name if suite is Suite.all else Path(out)
         console.print((folder / "table.md").read_text())
-    console.print(f"experiment: [bold]{out}[/]")
+    console.print(f"experiment: [bold]{escape(str(out))}[/]", soft_wrap=True)
 
 
 def register(app: typer.Typer, groups: dict[str, typer.Typer]) -> None:
