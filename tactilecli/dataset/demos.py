@@ -36,9 +36,12 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from tactilecli.errors import DatasetError, RecordingError
+from tactilecli.errors import DatasetError
+from tactilecli.recording.topicmap import StreamSource, TopicMap
+from tactilecli.recording.topics import TOPICS
 
-__all__ = ["DEMO_ARRAYS", "FORMAT", "FORMAT_VERSION", "SEGMENT_COLUMNS", "ingest_demos", "open_demos"]
+__all__ = ["DEMO_ARRAYS", "FORMAT", "FORMAT_VERSION", "SEGMENT_COLUMNS", "ingest_demos", "load_demo_arrays",
+           "open_demos"]
 
 FORMAT = "tactilecli-demos"
 FORMAT_VERSION = 1
@@ -51,14 +54,17 @@ DEMO_ARRAYS = ("qpos", "action", "ext", "wrist", "mel", "target")
 ProgressFn = Callable[[int, "int | None", str], None]
 
 _TOPICS = {
-    "joints": "/franka/joint_states",
-    "commands": "/franka/joint_commands",
-    "ext": "/camera/ext/image/compressed",
-    "wrist": "/camera/wrist/image/compressed",
-    "target": "/task/target",
-    "audio": "/tactile/audio",
-    "audio_info": "/tactile/audio_info",
+    "joints": TOPICS["joints"][0],
+    "commands": TOPICS["demo_commands"][0],
+    "ext": TOPICS["demo_ext"][0],
+    "wrist": TOPICS["demo_wrist"][0],
+    "target": TOPICS["demo_target"][0],
 }
+#: What read_recording takes from a demonstration: the audio (its rate and channels from the
+#: AudioInfo message), the metadata and the camera frames; joints, commands and targets come
+#: through iter_messages with their log times.
+_DEMO_MAP = TopicMap(name="demonstration", audio=StreamSource(TOPICS["audio"][0], required=False),
+                     audio_info=StreamSource(TOPICS["audio_info"][0], required=False))
 
 
 def _expand(inputs: Sequence[str | os.PathLike[str]]) -> list[Path]:
@@ -91,27 +97,43 @@ class _Episode:
     """One demonstration file, decoded."""
 
     def __init__(self, path: Path) -> None:
-        from mcap.exceptions import McapError
-        from mcap.reader import make_reader
-
-        from tactilecli.recording.msgdefs import typestore
+        from tactilecli.recording import iter_messages, read_recording
 
         self.path = path
-        store = typestore()
-        streams: dict[str, list[tuple[int, Any]]] = {k: [] for k in _TOPICS}
-        by_topic = {v: k for k, v in _TOPICS.items()}
-        try:
-            with open(path, "rb") as f:
-                reader = make_reader(f)
-                meta = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
-                for schema, channel, msg in reader.iter_messages(topics=list(_TOPICS.values()), log_time_order=True):
-                    role = by_topic[channel.topic]
-                    if role in ("ext", "wrist"):
-                        streams[role].append((msg.log_time, msg.data))  # decoded lazily below
-                    else:
-                        streams[role].append((msg.log_time, store.deserialize_cdr(msg.data, schema.name)))
-        except (McapError, OSError, ValueError, KeyError, AssertionError) as exc:
-            raise RecordingError(f"{path}: not a readable demonstration recording ({exc})") from exc
+        rec = read_recording(path, _DEMO_MAP, images=True)
+        self._read_metadata(rec.metadata)
+        streams: dict[str, list[tuple[int, Any]]] = {k: [] for k in ("joints", "commands", "target")}
+        by_topic = {_TOPICS[k]: k for k in streams}
+        for topic, t, msg in iter_messages(path, [_TOPICS[k] for k in streams]):
+            streams[by_topic[topic]].append((t, msg))
+        self._jpeg = {role: rec.images.get(_TOPICS[role], (None, []))[1] for role in ("ext", "wrist")}
+        n = len(streams["joints"])
+        for role in ("commands", "ext", "wrist", "target"):
+            got = len(self._jpeg[role]) if role in self._jpeg else len(streams[role])
+            if got != n:
+                raise DatasetError(f"{path}: {_TOPICS[role]} has {got} messages, expected {n} "
+                                   f"(one per {_TOPICS['joints']} message)")
+        if n == 0:
+            raise DatasetError(f"{path}: no {_TOPICS['joints']} messages")
+        self.stamps = np.array([t for t, _ in streams["joints"]], dtype=np.int64)
+        self.qpos = np.array([m.position for _, m in streams["joints"]], dtype=np.float64)
+        self.action = np.array([m.position for _, m in streams["commands"]], dtype=np.float64)
+        if self.qpos.shape[1] != 8 or self.action.shape[1] != 8:
+            raise DatasetError(f"{path}: joint states have {self.qpos.shape[1]} positions, expected 8 "
+                               "(7 joints + fr3_finger_joint1)")
+        self.qpos[:, 7] *= 2.0  # one finger's travel -> gripper width
+        self.action[:, 7] *= 2.0
+        self.target = np.array([[m.point.x, m.point.y, m.point.z] for _, m in streams["target"]])
+        audio = rec.audio
+        if audio is not None and audio.channels != self.n_mics:
+            raise DatasetError(f"{path}: audio has {audio.channels} channels, the 'tactilecli.demo' metadata "
+                               f"says n_mics {self.n_mics}")
+        self.audio_t = audio.stamps_ns if audio is not None else np.zeros(0, np.int64)
+        self.audio = audio.samples if audio is not None else np.zeros((0, self.n_mics), np.int16)
+        self.sample_rate = audio.sample_rate if audio is not None else 0  # no audio: every window is silent
+
+    def _read_metadata(self, meta: dict[str, dict[str, str]]) -> None:
+        path = self.path
         if "tactilecli.demo" not in meta:
             raise DatasetError(f"{path}: no 'tactilecli.demo' metadata record; not a demonstration "
                                "(record with `tactilecli world demos`)")
@@ -127,41 +149,6 @@ class _Episode:
         except (KeyError, json.JSONDecodeError, ValueError) as exc:
             raise DatasetError(f"{path}: 'tactilecli.demo' metadata incomplete ({exc})") from exc
         self.trial_id = meta.get("tactilecli.trial", {}).get("trial_id", path.stem)
-        n = len(streams["joints"])
-        for role in ("commands", "ext", "wrist", "target"):
-            if len(streams[role]) != n:
-                raise DatasetError(f"{path}: {_TOPICS[role]} has {len(streams[role])} messages, expected {n} "
-                                   f"(one per {_TOPICS['joints']} message)")
-        if n == 0:
-            raise DatasetError(f"{path}: no {_TOPICS['joints']} messages")
-        self.stamps = np.array([t for t, _ in streams["joints"]], dtype=np.int64)
-        self.qpos = np.array([m.position for _, m in streams["joints"]], dtype=np.float64)
-        self.action = np.array([m.position for _, m in streams["commands"]], dtype=np.float64)
-        if self.qpos.shape[1] != 8 or self.action.shape[1] != 8:
-            raise DatasetError(f"{path}: joint states have {self.qpos.shape[1]} positions, expected 8 "
-                               "(7 joints + fr3_finger_joint1)")
-        self.qpos[:, 7] *= 2.0  # one finger's travel -> gripper width
-        self.action[:, 7] *= 2.0
-        self.target = np.array([[m.point.x, m.point.y, m.point.z] for _, m in streams["target"]])
-        self._jpeg = {role: [self._image_bytes(d, store) for _, d in streams[role]] for role in ("ext", "wrist")}
-        if streams["audio"]:
-            self.audio_t = np.array([int(m.header.stamp.sec) * 10**9 + int(m.header.stamp.nanosec)
-                                     for _, m in streams["audio"]], dtype=np.int64)
-            chunks = [np.frombuffer(bytes(m.audio.data), dtype="<i2").reshape(-1, self.n_mics)
-                      for _, m in streams["audio"]]
-            self.audio = np.concatenate(chunks, axis=0)
-            self.sample_rate = 44100
-            if streams["audio_info"]:
-                self.sample_rate = int(streams["audio_info"][0][1].sample_rate)
-        else:
-            self.audio_t = np.zeros(0, np.int64)
-            self.audio = np.zeros((0, self.n_mics), np.int16)
-            self.sample_rate = 44100
-
-    @staticmethod
-    def _image_bytes(data: bytes, store: Any) -> bytes:
-        msg = store.deserialize_cdr(data, "sensor_msgs/msg/CompressedImage")
-        return bytes(msg.data)
 
     def images(self, role: str, rows: slice, size: tuple[int, int]) -> np.ndarray:
         from PIL import Image
@@ -323,8 +310,27 @@ def open_demos(path: str | os.PathLike[str]) -> dict[str, Any]:
         raise DatasetError(f"{mpath}: format {manifest.get('format')!r}, expected {FORMAT!r}")
     out: dict[str, Any] = {"manifest": manifest, "segments": pd.read_parquet(path / "segments.parquet"),
                            "stats": json.loads((path / "stats.json").read_text())}
+    out.update(load_demo_arrays(path))
+    return out
+
+
+def load_demo_arrays(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
+    """The arrays of the demo dataset at ``path`` (:data:`DEMO_ARRAYS`), memory-mapped read-only.
+
+    ``target`` only where the dataset has it (datasets ingested before the per-step target was
+    kept lack it); any other array missing, or one that is not a readable ``.npy``, is a
+    DatasetError.
+    """
+    path = Path(path)
+    out: dict[str, np.ndarray] = {}
     for name in DEMO_ARRAYS:
-        if name == "target" and not (path / "target.npy").is_file():
-            continue  # datasets ingested before the per-step target was kept
-        out[name] = np.load(path / f"{name}.npy", mmap_mode="r")
+        file = path / f"{name}.npy"
+        if not file.is_file():
+            if name == "target":
+                continue
+            raise DatasetError(f"{file}: missing (expected array {name} of a demonstration dataset)")
+        try:
+            out[name] = np.load(file, mmap_mode="r", allow_pickle=False)
+        except (OSError, ValueError) as exc:
+            raise DatasetError(f"{file}: not a readable .npy array ({exc})") from exc
     return out

@@ -60,7 +60,6 @@ STATE_NAMES = [*(f"fr3_joint{i}" for i in range(1, 8)), "gripper_width"]
 CAMERA_KEYS = {"ext": "observation.images.ext", "wrist": "observation.images.wrist"}
 MEL_KEY = "observation.tactile.mel"
 TARGET_KEY = "observation.target"  # the step's target object position (m), where the demo set has it
-_DEMO_REQUIRED = ("qpos", "action", "ext", "wrist", "mel")
 DEFAULT_KEYS = ("timestamp", "frame_index", "episode_index", "index", "task_index")
 #: Per-episode columns of a demonstration export (the segment table less task and row bookkeeping).
 DEMO_EPISODE_COLUMNS = ("segment_id", "episode_id", "split", "strategy", "object_id", "content", "fill",
@@ -132,17 +131,9 @@ def _open_source(path: Path) -> _Source:
 def _demo_source(path: Path, manifest: Mapping[str, Any]) -> _Source:
     import pandas as pd
 
-    demos: dict[str, Any] = {}
-    for name in (*_DEMO_REQUIRED, "target"):
-        file = path / f"{name}.npy"
-        if not file.is_file():
-            if name == "target":
-                continue  # optional: the per-step target position
-            raise DatasetError(f"{file}: missing (expected array {name} of a demonstration dataset)")
-        try:
-            demos[name] = np.load(file, mmap_mode="r", allow_pickle=False)
-        except (OSError, ValueError) as exc:
-            raise DatasetError(f"{file}: not a readable .npy array ({exc})") from exc
+    from tactilecli.dataset.demos import load_demo_arrays
+
+    demos: dict[str, Any] = load_demo_arrays(path)  # target is optional: the per-step target position
     try:
         seg = pd.read_parquet(path / "segments.parquet")
     except Exception as exc:  # pyarrow raises several types for a damaged or missing file
