@@ -7,7 +7,7 @@
 ``RUN/checkpoints/last.safetensors`` weights (``model.*``) + Adam state (``optim.<i>.<name>``)
 ``RUN/checkpoints/last.json``       ``{"epoch", "param_groups", "metrics"}`` (a readable copy)
 
-Every file is written under a ``.partial`` name and renamed, so a killed run leaves either the
+Every file is written under a ``<name>.partial-<pid>`` name and renamed (:mod:`tactilecli.jsonio`), so a killed run leaves either the
 previous checkpoint or the new one, never half of one. The resume state (epoch, Adam's param
 groups, metrics) also travels inside ``last.safetensors``'s metadata, and resume reads it from
 there: a kill between the two renames cannot pair one epoch's weights with another's epoch
@@ -17,7 +17,6 @@ number. Nothing is pickled.
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 from typing import Any
 
@@ -27,6 +26,7 @@ from safetensors import safe_open
 from safetensors.torch import load_file, save_file
 
 from tactilecli.errors import ModelError
+from tactilecli.jsonio import atomic_path, read_json, write_json
 from tactilecli.policy.act.configuration import PolicyConfig
 from tactilecli.policy.act.modeling import ContextACT
 from tactilecli.policy.act.processing import Normalizer
@@ -38,20 +38,12 @@ __all__ = [
     "load_policy",
     "save_anchors",
     "save_checkpoint",
-    "write_json_atomic",
 ]
 
 
-def write_json_atomic(path: Path, doc: Any) -> None:
-    tmp = path.with_name(path.name + ".partial")
-    tmp.write_text(json.dumps(doc, indent=2) + "\n")
-    os.replace(tmp, path)
-
-
 def _save_tensors_atomic(path: Path, tensors: dict[str, torch.Tensor], meta: dict[str, str] | None = None) -> None:
-    tmp = path.with_name(path.name + ".partial")
-    save_file({k: v.detach().contiguous().cpu() for k, v in tensors.items()}, str(tmp), metadata=meta)
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        save_file({k: v.detach().contiguous().cpu() for k, v in tensors.items()}, str(tmp), metadata=meta)
 
 
 def save_anchors(run: Path, anchors: dict[str, np.ndarray]) -> None:
@@ -85,7 +77,7 @@ def save_checkpoint(run: Path, model: torch.nn.Module, optim: torch.optim.Optimi
             tensors[f"optim.{idx}.{name}"] = value if torch.is_tensor(value) else torch.tensor(value)
     meta = {"epoch": epoch, "param_groups": state["param_groups"], "metrics": metrics}
     _save_tensors_atomic(ck / "last.safetensors", tensors, {"format": "tactilecli-policy-checkpoint", "state": json.dumps(meta)})
-    write_json_atomic(ck / "last.json", meta)
+    write_json(ck / "last.json", meta)
 
 
 def load_checkpoint(run: Path, model: torch.nn.Module, optim: torch.optim.Optimizer) -> tuple[int, list[dict[str, Any]]]:
@@ -135,14 +127,12 @@ def load_policy(run: str | Path) -> LoadedPolicy:
     """Open ``RUN/`` written by train-policy; a missing or mismatched file is a ModelError."""
     root = Path(run)
     cfg_path = root / "config.json"
-    try:
-        doc = json.loads(cfg_path.read_text())
-    except FileNotFoundError:
-        raise ModelError(f"{cfg_path}: missing: expected a policy run made by train-policy") from None
-    except json.JSONDecodeError as exc:
-        raise ModelError(f"{cfg_path}: invalid JSON ({exc.msg} at line {exc.lineno})") from exc
-    if doc.get("kind") != "policy":
-        raise ModelError(f"{cfg_path}: kind {doc.get('kind')!r}: expected 'policy' (a train-policy run)")
+    if not cfg_path.is_file():
+        raise ModelError(f"{cfg_path}: missing: expected a policy run made by train-policy")
+    doc = read_json(cfg_path, error=ModelError)
+    if not isinstance(doc, dict) or doc.get("kind") != "policy":
+        got = doc.get("kind") if isinstance(doc, dict) else type(doc).__name__
+        raise ModelError(f"{cfg_path}: kind {got!r}: expected 'policy' (a train-policy run)")
     config = PolicyConfig.from_dict(doc["policy"], source=str(cfg_path))
     normalizer = Normalizer.from_dict(doc.get("normalizer", {}), source=str(cfg_path))
     weights = root / "model.safetensors"

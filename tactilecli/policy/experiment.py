@@ -31,14 +31,13 @@ from typing import Any
 import numpy as np
 
 from tactilecli.errors import ConfigError
+from tactilecli.jsonio import read_json, write_json
 from tactilecli.policy.act.configuration import ContextKind, resolve_obs
-from tactilecli.policy.checkpoint import write_json_atomic
 from tactilecli.policy.rollout import count_block, evaluate_policy
 from tactilecli.policy.train import train_policy
+from tactilecli.progress import ProgressFn
 
 __all__ = ["VARIANTS", "Variant", "run_policy_experiment"]
-
-ProgressFn = Callable[[int, int | None, str], None]
 
 
 @dataclass(frozen=True)
@@ -141,7 +140,7 @@ def run_policy_experiment(
             per_seed[str(seed)] = {}
             for split in SPLITS:
                 path = run / "rollouts" / f"{task}-{split}.json"
-                doc = json.loads(path.read_text()) if path.is_file() else evaluate_policy(
+                doc = read_json(path) if path.is_file() else evaluate_policy(
                     run, task, episodes=episodes, objects=split, seed=1000 * seed, env_factory=env_factory)
                 per_seed[str(seed)][split] = {"decision": doc["decision"], "overall": doc["overall"]}
             done += 1
@@ -155,6 +154,6 @@ def run_policy_experiment(
     doc = {"kind": "policy-experiment", "task": task, "seeds": list(seeds), "preset": preset,
            "obs": ((overrides or {}).get("model") or {}).get("obs", "vision"),
            "episodes": episodes, "variants": results}
-    write_json_atomic(root / "experiment.json", doc)
+    write_json(root / "experiment.json", doc)
     (root / "table.md").write_text(_table(task, results))
     return doc

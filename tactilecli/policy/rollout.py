@@ -24,15 +24,16 @@ from typing import Any
 import numpy as np
 
 from tactilecli.errors import ConfigError, ModelError
+from tactilecli.jsonio import atomic_path, write_json
 from tactilecli.labels import AXES
 from tactilecli.policy.act.configuration import ContextKind
-from tactilecli.policy.checkpoint import load_anchors, load_policy, write_json_atomic
+from tactilecli.policy.checkpoint import load_anchors, load_policy
 from tactilecli.policy.context import make_provider
 from tactilecli.policy.runtime import PolicyRunner
+from tactilecli.progress import ProgressFn
 
 __all__ = ["count_block", "evaluate_policy", "format_count", "summarise", "wilson_interval"]
 
-ProgressFn = Callable[[float, int | None, str], None]
 #: Called after each episode with its index and its per-object trial rows (as in ``trials``).
 EpisodeFn = Callable[[int, list[dict[str, Any]]], None]
 #: In-episode progress is reported every this many control steps.
@@ -95,10 +96,8 @@ def _save_strip(frames: np.ndarray, path: Path) -> None:
         arr = np.concatenate(list(arr), axis=1)
     if arr.ndim != 3 or arr.shape[2] not in (3, 4):
         raise ModelError(f"render_strip returned shape {arr.shape}: expected (H, W, 3) or (k, H, W, 3)")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".partial")
-    Image.fromarray(arr.astype(np.uint8)).save(tmp, format="PNG")
-    tmp.replace(path)
+    with atomic_path(path) as tmp:
+        Image.fromarray(arr.astype(np.uint8)).save(tmp, format="PNG")
 
 
 def _default_env_factory() -> EnvFactory:
@@ -234,5 +233,5 @@ def evaluate_policy(
         "time_s": round(time.perf_counter() - t0, 3),
     }
     out_dir.mkdir(parents=True, exist_ok=True)
-    write_json_atomic(out_dir / f"{stem}.json", doc)
+    write_json(out_dir / f"{stem}.json", doc)
     return doc

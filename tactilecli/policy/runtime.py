@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from tactilecli.policy.act.processing import images_to_tensor
+from tactilecli.policy.act.processing import make_batch
 from tactilecli.policy.checkpoint import LoadedPolicy
 
 __all__ = ["PolicyRunner"]
@@ -54,8 +54,8 @@ class PolicyRunner:
             from tactilecli.errors import ModelError
 
             raise ModelError(f"object context of width {context.shape[0]}: the policy expects {self.cfg.context_dim}")
-        self._context = torch.from_numpy(context)[None]
-        self._xyz = torch.from_numpy(self.norm.scale("object_xyz", np.asarray(xyz, np.float32).reshape(1, 3)))
+        self._context = context[None]
+        self._xyz = np.asarray(xyz, np.float32).reshape(1, 3)
         self._queue: deque[np.ndarray] = deque()
         self._history: list[tuple[int, np.ndarray]] = []  # (start step, scaled chunk) for ensembling
         self._t = 0
@@ -70,20 +70,15 @@ class PolicyRunner:
                 raise ModelError("observation has no log-mel (audio off): this policy uses the vibrotactile token")
             mel = np.zeros((self.cfg.n_mics, self.cfg.mel_bins, self.cfg.mel_frames), np.float32)
         qpos = np.asarray(obs.qpos, np.float32).reshape(1, -1)
-        batch = {
-            "qpos": torch.from_numpy(self.norm.scale("qpos", qpos)),
-            "mel": torch.from_numpy(self.norm.scale_mel(np.asarray(mel, np.float32)[None])),
-            "object_xyz": self._xyz,
-            "context": self._context,
-        }
+        raw = {"qpos": qpos, "mel": np.asarray(mel, np.float32)[None]}
         if self.vision:
-            batch["ext"] = images_to_tensor(np.asarray(obs.ext)[None])
-            batch["wrist"] = images_to_tensor(np.asarray(obs.wrist)[None])
+            raw["ext"] = np.asarray(obs.ext)[None]
+            raw["wrist"] = np.asarray(obs.wrist)[None]
         else:
             from tactilecli.world.scenes.kinematics import tcp_features
 
-            batch["tcp"] = torch.from_numpy(self.norm.scale("tcp", tcp_features(qpos)))
-        return batch
+            raw["tcp"] = tcp_features(qpos)
+        return make_batch(raw, self._context, self._xyz, self.norm)
 
     def predict_chunk(self, obs: Any) -> np.ndarray:
         """Scaled chunk (chunk_size, 8) for the observation; records the time it took."""

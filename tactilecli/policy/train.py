@@ -19,7 +19,6 @@ import argparse
 import json
 import os
 import time
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -27,44 +26,22 @@ import numpy as np
 import torch
 
 from tactilecli.errors import ConfigError, ModelError
+from tactilecli.jsonio import read_json, write_json
 from tactilecli.policy.act.configuration import ContextKind, PolicyConfig, preset_config, resolve_obs
 from tactilecli.policy.act.modeling import ContextACT
-from tactilecli.policy.act.processing import Normalizer, augment_batch, images_to_tensor
+from tactilecli.policy.act.processing import Normalizer, augment_batch, make_batch
 from tactilecli.policy.checkpoint import (
     load_anchors,
     load_checkpoint,
     save_anchors,
     save_checkpoint,
     save_weights,
-    write_json_atomic,
 )
 from tactilecli.policy.context import ContextProvider, make_provider
 from tactilecli.policy.data import DemoSampler, DemoSet, open_demos, split_segments
+from tactilecli.progress import ProgressFn
 
-__all__ = ["make_batch", "train_policy"]
-
-ProgressFn = Callable[[int, int | None, str], None]
-
-
-def make_batch(raw: dict[str, np.ndarray], contexts: np.ndarray, xyz: np.ndarray, norm: Normalizer,
-               device: torch.device) -> dict[str, torch.Tensor]:
-    """Raw arrays of :meth:`DemoSampler.gather` -> model tensors (scaled, [0, 1] images)."""
-    batch = {
-        "qpos": torch.from_numpy(norm.scale("qpos", raw["qpos"])),
-        "object_xyz": torch.from_numpy(norm.scale("object_xyz", xyz)),
-        "context": torch.from_numpy(np.ascontiguousarray(contexts, np.float32)),
-    }
-    if "ext" in raw:
-        batch["ext"] = images_to_tensor(raw["ext"])
-        batch["wrist"] = images_to_tensor(raw["wrist"])
-    if "mel" in raw:
-        batch["mel"] = torch.from_numpy(norm.scale_mel(raw["mel"]))
-    if "tcp" in raw:
-        batch["tcp"] = torch.from_numpy(norm.scale("tcp", raw["tcp"]))
-    if "action" in raw:
-        batch["action"] = torch.from_numpy(norm.scale("action", raw["action"]))
-        batch["action_is_pad"] = torch.from_numpy(np.asarray(raw["action_is_pad"], bool))
-    return {k: v.to(device) for k, v in batch.items()}
+__all__ = ["train_policy"]
 
 
 def _fit_normalizer(demos: DemoSet, sampler: DemoSampler, seg_ids: np.ndarray, seed: int) -> Normalizer:
@@ -189,11 +166,11 @@ def train_policy(
         _prepare_out(out, resume)
     dist.barrier()
     if resume:
-        saved = json.loads((out / "config.json").read_text())
+        saved = read_json(out / "config.json", error=ModelError)
         cfg = PolicyConfig.from_dict(saved["policy"], source=str(out / "config.json"))
         rep = saved.get("rep")
         if (out / "model.safetensors").is_file():
-            return json.loads((out / "metrics.json").read_text())
+            return read_json(out / "metrics.json", error=ModelError)
         provider = make_provider(cfg.context, rep, anchors=load_anchors(out))
         epochs = ((overrides or {}).get("train") or {}).get("epochs")
         if epochs is not None:
@@ -229,7 +206,7 @@ def train_policy(
     norm = _fit_normalizer(demos, train_s, train_ids, cfg.seed)
     missing = provider.missing_matches([demos.labels(i) for i in train_ids])
     if not resume and dist.main:
-        write_json_atomic(out / "config.json", {
+        write_json(out / "config.json", {
             "kind": "policy", "policy": cfg.to_dict(), "normalizer": norm.to_dict(),
             "dataset": str(Path(dataset).resolve()), "rep": str(Path(rep).resolve()) if rep else None,
             "tasks": demos.manifest.get("tasks"),
@@ -306,7 +283,7 @@ def train_policy(
            "n_parameters": sum(p.numel() for p in model.parameters()), "world_size": dist.world,
            "n_train_steps": len(train_s), "n_val_steps": len(val_s), "epochs": history}
     if dist.main:
-        write_json_atomic(out / "metrics.json", doc)
+        write_json(out / "metrics.json", doc)
         save_weights(out / "model.safetensors", model)
     dist.barrier()
     if dist.enabled:

@@ -36,7 +36,7 @@ def test_run_folder_layout(oracle_run: Path) -> None:
         assert np.isfinite(e["loss"]) and e["val_l1"] is not None and e["samples_per_s"] > 0
     for name in ("model.safetensors", "context.safetensors", "checkpoints/last.safetensors", "checkpoints/last.json"):
         assert (oracle_run / name).is_file(), name
-    assert not list(oracle_run.rglob("*.partial"))
+    assert not list(oracle_run.rglob("*.partial*"))
     policy = load_policy(oracle_run)
     assert policy.config.model.n_decoder_layers == 2
 

@@ -21,7 +21,7 @@ import torch.nn.functional as F
 from tactilecli.errors import ModelError
 from tactilecli.policy.act.configuration import TrainConfig
 
-__all__ = ["Normalizer", "augment_batch", "images_to_tensor"]
+__all__ = ["Normalizer", "augment_batch", "images_to_tensor", "make_batch"]
 
 
 @dataclass
@@ -83,6 +83,33 @@ def images_to_tensor(images: np.ndarray) -> torch.Tensor:
     """uint8 (B, H, W, 3) -> float32 (B, 3, H, W) in [0, 1]."""
     t = torch.from_numpy(np.ascontiguousarray(images))
     return t.permute(0, 3, 1, 2).float().div_(255.0)
+
+
+def make_batch(raw: dict[str, np.ndarray], contexts: np.ndarray, xyz: np.ndarray, norm: Normalizer,
+               device: torch.device | None = None) -> dict[str, torch.Tensor]:
+    """Raw arrays -> model tensors (scaled to [-1, 1], images to [0, 1]), for training and rollouts.
+
+    ``raw`` holds ``qpos`` (B, 8) and whichever of ``ext``/``wrist`` (B, H, W, 3) uint8, ``mel``
+    (B, mics, bins, frames), ``tcp`` (B, 9), ``action``/``action_is_pad`` (B, chunk, 8) / (B, chunk)
+    the observation has (:meth:`~tactilecli.policy.data.DemoSampler.gather` gives them);
+    ``contexts`` (B, context_dim) and ``xyz`` (B, 3, metres) are the objects'.
+    """
+    batch = {
+        "qpos": torch.from_numpy(norm.scale("qpos", raw["qpos"])),
+        "object_xyz": torch.from_numpy(norm.scale("object_xyz", xyz)),
+        "context": torch.from_numpy(np.ascontiguousarray(contexts, np.float32)),
+    }
+    if "ext" in raw:
+        batch["ext"] = images_to_tensor(raw["ext"])
+        batch["wrist"] = images_to_tensor(raw["wrist"])
+    if "mel" in raw:
+        batch["mel"] = torch.from_numpy(norm.scale_mel(raw["mel"]))
+    if "tcp" in raw:
+        batch["tcp"] = torch.from_numpy(norm.scale("tcp", raw["tcp"]))
+    if "action" in raw:
+        batch["action"] = torch.from_numpy(norm.scale("action", raw["action"]))
+        batch["action_is_pad"] = torch.from_numpy(np.asarray(raw["action_is_pad"], bool))
+    return batch if device is None else {k: v.to(device) for k, v in batch.items()}
 
 
 def _uniform(g: torch.Generator, n: int, lo: float, hi: float) -> torch.Tensor:
