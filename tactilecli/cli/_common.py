@@ -26,7 +26,7 @@ import signal
 import sys
 import threading
 from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from contextlib import ExitStack, contextmanager
 from typing import Any, TypeVar
 
 import typer
@@ -36,7 +36,7 @@ from rich.markup import escape
 from tactilecli.errors import TactileError, Terminated
 from tactilecli.jsonio import to_jsonable
 
-__all__ = ["STATE", "cli_command", "console", "emit_json", "lazy_progress", "progress_bar"]
+__all__ = ["STATE", "LazyBar", "cli_command", "console", "emit_json", "lazy_progress", "progress_bar"]
 
 #: Human-facing output: always stderr, so stdout stays clean for ``--json``.
 console = Console(stderr=True, highlight=False, emoji=False)
@@ -144,22 +144,31 @@ def progress_bar(description: str, total: float | None, *, disable: bool = False
         yield advance
 
 
-@contextmanager
-def lazy_progress(description: str, disable: bool = False) -> Iterator[Callable[[int, int | None, str], None]]:
-    """A library ``on_progress(done, total, status)`` drawn as a bar opened at its first report.
+class LazyBar:
+    """A library's ``on_progress(done, total, status)`` (:data:`tactilecli.progress.ProgressFn`)
+    drawn as a Rich bar on stderr, opened at its first report and closed with ``stack``.
 
     Libraries report ``(0, total, ...)`` once their inputs are checked, so a bad input is one error
-    line with no bar above it, and the bar knows its total.
+    line with no bar above it, and the bar knows its total. ``disable`` (a command's ``--json``)
+    draws nothing; stdout is never written either way.
     """
-    from contextlib import ExitStack
 
+    def __init__(self, stack: ExitStack, description: str, *, disable: bool = False) -> None:
+        self.stack = stack
+        self.description = description
+        self.disable = disable
+        self.advance: Callable[..., None] | None = None
+        self.done = 0.0
+
+    def __call__(self, done: float, total: int | None, status: str) -> None:
+        if self.advance is None:
+            self.advance = self.stack.enter_context(progress_bar(self.description, total, disable=self.disable))
+        self.advance(max(0.0, done - self.done), status=status)
+        self.done = max(self.done, done)
+
+
+@contextmanager
+def lazy_progress(description: str, disable: bool = False) -> Iterator[LazyBar]:
+    """A :class:`LazyBar` for the ``with`` block: the bar (if one opened) closes at its end."""
     with ExitStack() as stack:
-        state: dict[str, Any] = {"advance": None, "done": 0}
-
-        def on_progress(done: int, total: int | None, status: str) -> None:
-            if state["advance"] is None:
-                state["advance"] = stack.enter_context(progress_bar(description, total, disable=disable))
-            state["advance"](max(0, done - state["done"]), status=status)
-            state["done"] = max(state["done"], done)
-
-        yield on_progress
+        yield LazyBar(stack, description, disable=disable)

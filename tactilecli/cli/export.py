@@ -7,26 +7,14 @@ from __future__ import annotations
 
 from contextlib import ExitStack
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated
 
 import typer
 
-from tactilecli.cli._common import cli_command, console, emit_json, progress_bar
+from tactilecli.cli._common import LazyBar, cli_command, console, emit_json
 from tactilecli.errors import ConfigError
 
 __all__ = ["register"]
-
-
-def _progress(stack: ExitStack, label: str, quiet: bool) -> Any:
-    state: dict[str, Any] = {"advance": None, "done": 0}
-
-    def on_progress(done: int, total: int | None, status: str) -> None:
-        if state["advance"] is None:
-            state["advance"] = stack.enter_context(progress_bar(label, total, disable=quiet))
-        state["advance"](done - state["done"], status=status)
-        state["done"] = done
-
-    return on_progress
 
 
 def _cameras(specs: list[str] | None) -> dict[str, str] | None:
@@ -67,7 +55,7 @@ def register(app: typer.Typer, groups: dict[str, typer.Typer]) -> None:
 
         with ExitStack() as stack:
             summary = export_lerobot(dataset, out, fps=fps, images=images, crf=crf,
-                                     on_progress=_progress(stack, "export", json_out))
+                                     on_progress=LazyBar(stack, "export", disable=json_out))
         console.print(f"exported {summary['kind']} {dataset}: {summary['n_episodes']} episodes, "
                       f"{summary['n_frames']} frames at {summary['fps']} fps into {out}", soft_wrap=True)
         if json_out:
@@ -93,7 +81,7 @@ def register(app: typer.Typer, groups: dict[str, typer.Typer]) -> None:
 
         with ExitStack() as stack:
             summary = import_lerobot(root, out, cameras=_cameras(camera), state_key=state_key, action_key=action_key,
-                                     no_tactile=no_tactile, on_progress=_progress(stack, "import", json_out))
+                                     no_tactile=no_tactile, on_progress=LazyBar(stack, "import", disable=json_out))
         console.print(f"imported {root}: {summary['n_segments']} episodes, {summary['n_steps']} steps into {out}",
                       soft_wrap=True)
         if summary["filled_columns"]:

@@ -9,7 +9,7 @@ from typing import Annotated, Any
 
 import typer
 
-from tactilecli.cli._common import cli_command, console, emit_json, progress_bar
+from tactilecli.cli._common import LazyBar, cli_command, console, emit_json, progress_bar
 from tactilecli.errors import ConfigError
 from tactilecli.policy.act.configuration import PRESETS, ContextKind
 from tactilecli.seeds import parse_seeds
@@ -50,21 +50,6 @@ def parse_sets(items: list[str]) -> dict[str, dict[str, Any]]:
             value = raw
         out.setdefault(section, {})[name] = value
     return out
-
-
-class _LazyBar:
-    """A progress bar opened at the first report, with the total the library gives there."""
-
-    def __init__(self, stack: ExitStack, description: str, *, disable: bool = False) -> None:
-        self.stack, self.description, self.disable = stack, description, disable
-        self.advance: Any = None
-        self.done = 0.0
-
-    def __call__(self, done: float, total: int | None, status: str) -> None:
-        if self.advance is None:
-            self.advance = self.stack.enter_context(progress_bar(self.description, total, disable=self.disable))
-        self.advance(done - self.done, status=status)
-        self.done = done
 
 
 def _episode_line(ep: int, episodes: int, rows: list[dict[str, Any]]) -> str:
@@ -118,7 +103,7 @@ def train_policy_cmd(
     with ExitStack() as stack:  # the bar opens at the first step, with the run's total steps
         metrics = train_policy(dataset, out, context=context, rep=rep, preset=preset, seed=seed, obs=obs,
                                overrides=_train_overrides(epochs, batch_size, vibro, bf16, sets), resume=resume,
-                               on_progress=_LazyBar(stack, "train-policy", disable=json_out))
+                               on_progress=LazyBar(stack, "train-policy", disable=json_out))
     last = metrics["epochs"][-1] if metrics["epochs"] else {}
     # the bar's last status is the same epoch-mean loss
     console.print(f"policy run {out}: {len(metrics['epochs'])} epochs, loss {last.get('loss', float('nan')):.4f} "
@@ -146,7 +131,7 @@ def evaluate_policy_cmd(
     from tactilecli.policy import evaluate_policy
 
     with ExitStack() as stack:  # the bar opens after validation, with in-episode progress
-        bar = _LazyBar(stack, "evaluate-policy", disable=json_out)
+        bar = LazyBar(stack, "evaluate-policy", disable=json_out)
 
         def on_episode(ep: int, rows: list[dict[str, Any]]) -> None:  # printed above the live bar
             console.print(_episode_line(ep, episodes, rows), markup=False, highlight=False, soft_wrap=True)

@@ -2,15 +2,13 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-from contextlib import ExitStack, contextmanager
 from enum import Enum
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated
 
 import typer
 
-from tactilecli.cli._common import cli_command, console, emit_json, progress_bar
+from tactilecli.cli._common import cli_command, console, emit_json, lazy_progress
 
 __all__ = ["register"]
 
@@ -30,7 +28,7 @@ def report(
     """Tables and figures (the paper's layouts) from the JSON that runs and experiments wrote."""
     from tactilecli.report.builder import build_report_detailed
 
-    with _stage_bar("report", json_out) as cb:  # opens once the inputs are read: a bad input is one line
+    with lazy_progress("report", json_out) as cb:  # opens once the inputs are read: a bad input is one line
         result = build_report_detailed(inputs, out, fmt=fmt.value, on_progress=cb)
     if json_out:
         emit_json({
@@ -43,21 +41,6 @@ def report(
         console.print(f"[yellow]omitted[/] {title}: {why}", soft_wrap=True)
     console.print(f"{len(result.figures)} figures, {len(result.tables)} table files")
     console.print(f"report: [bold]{result.index}[/]", soft_wrap=True)
-
-
-@contextmanager
-def _stage_bar(name: str, quiet: bool) -> Iterator[Any]:
-    """A stage's ProgressFn ``(done, total, status)`` drawn as a progress bar opened on first report."""
-    with ExitStack() as stack:
-        state: dict[str, Any] = {"advance": None, "done": 0}
-
-        def cb(done: int, total: int | None, status: str) -> None:
-            if state["advance"] is None:
-                state["advance"] = stack.enter_context(progress_bar(name, total, disable=quiet))
-            state["advance"](max(0, done - state["done"]), status=status)
-            state["done"] = max(state["done"], done)
-
-        yield cb
 
 
 @cli_command
@@ -76,7 +59,7 @@ def demo(
     def on_stage(name: str, status: str, secs: float) -> None:
         console.print(f"[green]✓[/] {name:<9} {status} ({secs:.1f} s)" if status == "ran" else f"[dim]- {name:<9} skipped (complete)[/]")
 
-    result = run_demo(out, jobs=jobs, stage_progress=lambda n: _stage_bar(n, json_out), on_stage=on_stage)
+    result = run_demo(out, jobs=jobs, stage_progress=lambda n: lazy_progress(n, json_out), on_stage=on_stage)
     if json_out:
         emit_json({"out": result.out, "report": result.report, "accuracy": result.accuracy,
                    "stages": result.stages, "total_s": round(result.total_s, 1)})

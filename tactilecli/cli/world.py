@@ -8,7 +8,7 @@ from typing import Annotated
 
 import typer
 
-from tactilecli.cli._common import cli_command, console, emit_json, progress_bar
+from tactilecli.cli._common import cli_command, console, emit_json, lazy_progress, progress_bar
 from tactilecli.errors import ConfigError, RecordingError
 
 __all__ = ["register"]
@@ -153,18 +153,10 @@ def benchmark_cmd(
 ) -> None:
     """Build the paper-shaped benchmark (train / seen / unseen recordings and benchmark.json)."""
     from tactilecli.world.benchmark import build_benchmark
-    from tactilecli.world.catalogue import plan_trials
 
     if preset not in ("small", "paper"):
         raise ConfigError(f"--preset {preset!r}: expected 'small' or 'paper'")
-    total = len(plan_trials(preset, seed))
-    with progress_bar(f"benchmark ({preset})", total, disable=as_json) as advance:
-        state = {"done": 0}
-
-        def on_progress(done: int, _total: int | None, status: str) -> None:
-            advance(done - state["done"], status=status)
-            state["done"] = done
-
+    with lazy_progress(f"benchmark ({preset})", as_json) as on_progress:  # opens with the library's total
         manifest = build_benchmark(out, preset=preset, jobs=jobs, seed=seed, on_progress=on_progress)
     if as_json:
         import json
