@@ -19,7 +19,6 @@ import json
 import os
 import shutil
 import time
-from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, Future, wait
 from dataclasses import asdict
 from pathlib import Path
@@ -37,10 +36,9 @@ from tactilecli.dataset.windows import WindowConfig
 from tactilecli.errors import ConfigError, DatasetError, TactileError
 from tactilecli.features.logmel import LogMelConfig
 from tactilecli.features.stats import Moments
+from tactilecli.progress import ProgressFn
 
 __all__ = ["DEFAULT_SPLIT", "ingest", "resolve_split"]
-
-ProgressFn = Callable[[int, "int | None", str], None]
 
 #: Split given to trials whose recording names none, from inputs without a benchmark manifest,
 #: when ``split`` is not set.

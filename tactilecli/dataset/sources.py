@@ -8,12 +8,12 @@ splits are kept), or any other folder, searched recursively for all of these.
 from __future__ import annotations
 
 import hashlib
-import json
 import os
 from dataclasses import dataclass
 from pathlib import Path
 
 from tactilecli.errors import DatasetError
+from tactilecli.jsonio import read_doc
 
 __all__ = ["Source", "discover", "sha256_of"]
 
@@ -40,13 +40,7 @@ def _is_rosbag2(d: Path) -> bool:
 
 def _benchmark(d: Path, split: str | None) -> list[Source]:
     mfile = d / "benchmark.json"
-    try:
-        doc = json.loads(mfile.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise DatasetError(f"{mfile}: not valid JSON ({exc})") from exc
-    if not isinstance(doc, dict) or doc.get("format") != BENCHMARK_FORMAT:
-        got = doc.get("format") if isinstance(doc, dict) else type(doc).__name__
-        raise DatasetError(f"{mfile}: format {got!r} (expected {BENCHMARK_FORMAT!r})")
+    doc = read_doc(mfile, BENCHMARK_FORMAT, error=DatasetError)
     splits = doc.get("splits")
     if not isinstance(splits, dict) or not all(
         isinstance(k, str) and isinstance(v, list) and all(isinstance(p, str) for p in v) for k, v in splits.items()

@@ -30,6 +30,7 @@ import numpy as np
 import pandas as pd
 
 from tactilecli.errors import DatasetError
+from tactilecli.jsonio import read_doc, to_jsonable, write_json
 
 __all__ = [
     "ARRAY_NAMES",
@@ -194,7 +195,7 @@ def write_store(
         _check_tables(trials, windows, n_rows)
         trials.to_parquet(partial / "trials.parquet", index=False)
         windows.to_parquet(partial / "windows.parquet", index=False)
-        (partial / "stats.json").write_text(json.dumps(_jsonable(stats), indent=2) + "\n")
+        (partial / "stats.json").write_text(json.dumps(to_jsonable(stats, keep_nan=True), indent=2) + "\n")
 
         from tactilecli import __version__
 
@@ -209,32 +210,16 @@ def write_store(
         }
         for key, default in _DEFAULT_FIELDS.items():
             manifest[key] = default
-        manifest.update(_jsonable(dict(extra_manifest or {})))
+        manifest.update(to_jsonable(dict(extra_manifest or {}), keep_nan=True))
         manifest["arrays"] = infos
         _validate_manifest(manifest, out / "manifest.json")
         # The manifest is written last: a folder with a manifest is complete.
-        tmp = partial / "manifest.json.tmp"
-        tmp.write_text(json.dumps(manifest, indent=2) + "\n")
-        os.replace(tmp, partial / "manifest.json")
+        write_json(partial / "manifest.json", manifest)
         _replace_dir(partial, out)
     except BaseException:
         shutil.rmtree(partial, ignore_errors=True)
         raise
     return out
-
-
-def _jsonable(obj: Any) -> Any:
-    if isinstance(obj, Mapping):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _jsonable(obj.tolist())
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, Path):
-        return str(obj)
-    return obj
 
 
 def read_manifest(path: str | os.PathLike[str]) -> dict[str, Any]:
@@ -249,13 +234,7 @@ def read_manifest(path: str | os.PathLike[str]) -> dict[str, Any]:
     mfile = path / "manifest.json"
     if not mfile.is_file():
         raise DatasetError(f"{path}: no manifest.json (expected a dataset written by `tactilecli ingest`)")
-    try:
-        manifest = json.loads(mfile.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise DatasetError(f"{mfile}: not valid JSON ({exc})") from exc
-    if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
-        got = manifest.get("format") if isinstance(manifest, dict) else type(manifest).__name__
-        raise DatasetError(f"{mfile}: format {got!r} (expected {FORMAT!r})")
+    manifest = read_doc(mfile, FORMAT, error=DatasetError)
     if manifest.get("version") != FORMAT_VERSION:
         raise DatasetError(
             f"{mfile}: version {manifest.get('version')!r} (expected {FORMAT_VERSION}; re-run `tactilecli ingest`)"
