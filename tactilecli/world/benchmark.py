@@ -9,20 +9,19 @@ resumes where it stopped (a finished file is deterministic and is kept).
 
 from __future__ import annotations
 
-import json
 import os
-from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, wait
 from pathlib import Path
 
 from tactilecli.errors import ConfigError
+from tactilecli.jsonio import write_json
 from tactilecli.parallel import worker_pool
+from tactilecli.progress import ProgressFn
 from tactilecli.world.catalogue import TrialPlan, plan_trials
 
 __all__ = ["BENCHMARK_FORMAT", "build_benchmark", "preset_summary"]
 
 BENCHMARK_FORMAT = "tactilecli-benchmark"
-ProgressFn = Callable[[int, "int | None", str], None]
 
 
 def _one(plan: TrialPlan, path: str, preset: str) -> str:
@@ -99,9 +98,6 @@ def build_benchmark(out: str | Path, *, preset: str = "small", jobs: int = 1, se
                    for split in ("train", "seen", "unseen")},
         "n_trials": total,
     }
-    tmp = root / "benchmark.json.partial"
-    tmp.write_text(json.dumps(manifest, indent=2) + "\n")
-    os.replace(tmp, root / "benchmark.json")
-    return root / "benchmark.json"
+    return write_json(root / "benchmark.json", manifest)
 
 

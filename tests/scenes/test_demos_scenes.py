@@ -30,7 +30,7 @@ def test_record_writes_mcap_and_index(pour_demos: Path) -> None:
     assert index["format"] == "tactilecli-demos-index" and len(index["episodes"]) == 2
     files = sorted(pour_demos.glob("*.mcap"))
     assert [f.name for f in files] == [e["path"] for e in index["episodes"]]
-    assert not list(pour_demos.glob("*.partial"))
+    assert not list(pour_demos.glob("*.partial*"))
     from mcap.reader import make_reader
 
     with open(files[0], "rb") as f:

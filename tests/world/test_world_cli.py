@@ -92,7 +92,7 @@ def test_benchmark_layout_and_resume(tmp_path: Path, monkeypatch: pytest.MonkeyP
     before = {p: p.stat().st_mtime_ns for p in (tmp_path / "b").rglob("*.mcap")}
     bench_mod.build_benchmark(tmp_path / "b", preset="small", jobs=1)  # resumes: nothing to redo
     assert before == {p: p.stat().st_mtime_ns for p in (tmp_path / "b").rglob("*.mcap")}
-    assert not list((tmp_path / "b").rglob("*.partial"))
+    assert not list((tmp_path / "b").rglob("*.partial*"))
 
 
 def _demo_shaped(path: Path) -> Path:

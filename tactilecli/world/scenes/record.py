@@ -25,13 +25,14 @@ from __future__ import annotations
 import io
 import json
 import os
-from collections.abc import Callable
 from concurrent.futures import as_completed
 from pathlib import Path
 
 import numpy as np
 
 from tactilecli.errors import ConfigError, RecordingError
+from tactilecli.jsonio import write_json
+from tactilecli.progress import ProgressFn
 from tactilecli.world.scenes.audio import SAMPLE_RATE
 from tactilecli.world.scenes.env import make_env
 from tactilecli.world.scenes.episode import StepRecord, run_expert
@@ -43,7 +44,6 @@ __all__ = ["DEMO_FORMAT_VERSION", "JOINT_NAMES", "record_demos", "record_episode
 DEMO_FORMAT_VERSION = 1
 JOINT_NAMES = tuple(f"fr3_joint{i}" for i in range(1, 8)) + ("fr3_finger_joint1",)
 AUDIO_BLOCK = 1024
-ProgressFn = Callable[[int, "int | None", str], None]
 
 
 def _jpeg(image: np.ndarray, quality: int) -> bytes:
@@ -222,7 +222,5 @@ def record_demos(task: str, out: str | Path, *, episodes: int, objects: str = "s
     index = {"format": "tactilecli-demos-index", "version": DEMO_FORMAT_VERSION, "task": task, "objects": objects,
              "seed": seed, "image_size": list(image_size), "rate_hz": CONTROL_HZ, "episodes": entries,
              "expert_success": sum(bool(e["overall_success"]) for e in entries) / len(entries)}
-    tmp = out_dir / "demos.json.partial"
-    tmp.write_text(json.dumps(index, indent=2, sort_keys=True) + "\n")
-    os.replace(tmp, out_dir / "demos.json")
+    write_json(out_dir / "demos.json", index, sort_keys=True)
     return index
