@@ -69,6 +69,34 @@ class _Sink:
         if self.obs:
             self._notify(TOPICS["wrench_k"][0], t_ns, {"force": tuple(force), "torque": tuple(torque)})
 
+    def series(self, stamps: Any, names: Sequence[str], position: Any, velocity: Any, effort: Any, wrench: Any,
+               wrench_k: Any, twist: Any) -> Callable[[int], None] | None:
+        """A publisher of a stretch of states known in advance (float64 arrays, one row per
+        stamp; wrench, wrench_k, twist [n, 6]): ``step(k)`` for k = 0, 1, ... in order writes
+        stamp k's joint state, wrench, K-frame wrench and twist and drains the microphone after
+        the wrench, as the per-message calls do, from records packed in one go. None with
+        observers (they get per-message payloads), or before the first message of each of
+        these topics: use the per-message calls."""
+        w = self.w
+        if self.obs or not w.has_roles("joints", "wrench", "wrench_k", "velocity"):
+            return None  # (packing would create a missing channel ahead of its first message)
+        jc, jrec = w.pack_joint_states(stamps, names, position, velocity, effort)
+        wc, wrec = w.pack_vector6_series("wrench", stamps, wrench[:, :3], wrench[:, 3:])
+        kc, krec = w.pack_vector6_series("wrench_k", stamps, wrench_k[:, :3], wrench_k[:, 3:], frame_id="fr3_K")
+        vc, vrec = w.pack_vector6_series("velocity", stamps, twist[:, :3], twist[:, 3:])
+        tl = [int(t) for t in stamps]
+        add, drain = w.add_record, self.drain
+
+        def step(k: int) -> None:
+            t = tl[k]
+            add(jc, t, jrec[k])
+            add(wc, t, wrec[k])
+            drain()
+            add(kc, t, krec[k])
+            add(vc, t, vrec[k])
+
+        return step
+
     def twist(self, t_ns: int, linear: Sequence[float], angular: Sequence[float]) -> None:
         self.w.write_twist(t_ns, linear=linear, angular=angular)
         if self.obs:

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,7 +27,7 @@ from tactilecli.errors import DriverError, SafetyError
 from tactilecli.labels import TRANSIT
 from tactilecli.world.catalogue import Placement
 from tactilecli.world.objects import ObjectSpec
-from tactilecli.world.sensors import MOTION_RATE, Motion, SensorModel
+from tactilecli.world.sensors import MOTION_RATE, Motion, SensorModel, SensorOutput
 
 __all__ = ["SimMicrophone", "SimRobot", "make_sim_driver"]
 
@@ -207,30 +207,43 @@ class SimRobot:
         names = JOINTS
         # the Franka Hand reports its width only (franka_gripper: position = width / 2 per finger,
         # velocity and effort 0): no finger force
-        pos = np.c_[q, width / 2].tolist()
-        vel = np.c_[qd, np.zeros(len(pick))].tolist()
-        eff = np.c_[effort, np.zeros(len(pick))].tolist()
-        wr = out.wrench.tolist()
-        wk = out.wrench_k.tolist()
-        tw = out.velocity.tolist()
-        stamps = out.stamps_ns.tolist()
-        wrench_k = getattr(sink, "wrench_k", None)  # sinks without it get the base frame only
-        for k, t in enumerate(stamps):
+        pos_a, vel_a = np.c_[q, width / 2], np.c_[qd, np.zeros(len(pick))]
+        eff_a = np.c_[effort, np.zeros(len(pick))]
+        # a capture session's sink packs the whole stretch at once (same bytes); others get calls
+        series = getattr(sink, "series", None)
+        step = series(out.stamps_ns, names, pos_a, vel_a, eff_a, out.wrench, out.wrench_k,
+                      out.velocity) if series is not None else None
+        if step is None:
+            step = self._calls(sink, names, pos_a, vel_a, eff_a, out)
+        for k, t in enumerate(out.stamps_ns.tolist()):
             if self._stopped:
                 raise KeyboardInterrupt
             if self.pace is not None:
                 self._wait_for(t)
             w.clock_ns = t
-            f = wr[k]
-            v = tw[k]
+            step(k)
+        w.clock_ns = motion.t0_ns + motion.n * 1_000_000
+        self._pose = _Pose(motion.position[-1].copy(), motion.rotation[-1].copy(), float(motion.gripper_width[-1]))
+
+    @staticmethod
+    def _calls(sink: StateSink, names: tuple[str, ...], pos_a: np.ndarray, vel_a: np.ndarray, eff_a: np.ndarray,
+               out: SensorOutput) -> Callable[[int], None]:
+        """Publish stamp k through the sink's per-message calls (any StateSink)."""
+        pos, vel, eff = pos_a.tolist(), vel_a.tolist(), eff_a.tolist()
+        wr, wk, tw = out.wrench.tolist(), out.wrench_k.tolist(), out.velocity.tolist()
+        stamps = out.stamps_ns.tolist()
+        wrench_k = getattr(sink, "wrench_k", None)  # sinks without it get the base frame only
+
+        def step(k: int) -> None:
+            t, f, v = stamps[k], wr[k], tw[k]
             sink.joint_state(t, names, pos[k], vel[k], eff[k])
             sink.wrench(t, f[:3], f[3:])
             if wrench_k is not None:
                 fk = wk[k]
                 wrench_k(t, fk[:3], fk[3:])
             sink.twist(t, v[:3], v[3:])
-        w.clock_ns = motion.t0_ns + motion.n * 1_000_000
-        self._pose = _Pose(motion.position[-1].copy(), motion.rotation[-1].copy(), float(motion.gripper_width[-1]))
+
+        return step
 
     def stop(self) -> None:
         self._stopped = True
@@ -334,6 +347,7 @@ class SimMicrophone:
         self.sample_rate = world.sample_rate
         self.channels = world.n_mics
         self._started = False
+        self._due_ns: int | None = None  # when the next whole block ends (None: to be computed)
 
     def start(self, clock_ns: int) -> None:
         self._started = True
@@ -347,6 +361,10 @@ class SimMicrophone:
         if not self._started or w.audio_t0 is None:
             return []
         limit = w.clock_ns if until_ns is None else min(until_ns, w.clock_ns)
+        if self._due_ns is None:
+            self._due_ns = self._t(w.audio_next + BLOCK)
+        if limit < self._due_ns:  # the session drains at every stamp: most calls end here
+            return []
         out: list[AudioBlock] = []
         taken = 0
         avail = w.audio_pending.shape[0]
@@ -356,6 +374,7 @@ class SimMicrophone:
         if taken:
             w.audio_pending = w.audio_pending[taken:]
             w.audio_next += taken
+            self._due_ns = None
         return out
 
     def stop(self) -> list[AudioBlock]:
@@ -367,6 +386,7 @@ class SimMicrophone:
                 blocks.append(AudioBlock(self._t(w.audio_next), w.audio_pending[:k]))
                 w.audio_pending = w.audio_pending[k:]
                 w.audio_next += k
+        self._due_ns = None
         self._started = False
         return blocks
 

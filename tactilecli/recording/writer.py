@@ -604,6 +604,107 @@ class RecordingWriter:
             raise RecordingError(f"{TOPICS['joints'][0]} at t={t} ns: expected float values ({exc})") from exc
         self._add(cid, t, record)
 
+    # ---------------------------------------------------------------- packed series (hot path)
+    # A publisher that knows a stretch of states in advance packs them in one go and adds the
+    # records one by one (``add_record``) in its own order: same records, same bytes as the
+    # per-message calls. Packing takes the sequence numbers of all n messages at once.
+
+    def _series_stamps(self, role: str, t_ns: Any) -> np.ndarray:
+        t = np.asarray(t_ns, dtype=np.int64).reshape(-1)
+        if t.size:
+            if t.min() < 0 or t.max() > _MAX_T_NS:
+                raise RecordingError(f"{TOPICS[role][0]} series: timestamps must lie in 0..{_MAX_T_NS} ns")
+            if self._first_stamp is None:
+                self._stamp(int(t[0]), TOPICS[role][0])
+            if self._first_stamp and not t.all():
+                self._stamp(0, TOPICS[role][0])
+        return t
+
+    def _series_head(self, cid: int, t: np.ndarray, proto: bytes) -> np.ndarray:
+        """n copies of the record ``proto`` with each one's sequence number and stamps set:
+        uint8 [n, len(proto)]."""
+        n = t.shape[0]
+        view = np.empty((n, len(proto)), np.uint8)
+        view[:] = np.frombuffer(proto, dtype=np.uint8)
+        seq0 = self._seq[cid]
+        self._seq[cid] = seq0 + n
+        view[:, 11:15] = (
+            (np.arange(seq0, seq0 + n, dtype=np.uint64) & 0xFFFFFFFF).astype("<u4").view(np.uint8).reshape(n, 4)
+        )
+        tb = t.astype("<u8").view(np.uint8).reshape(n, 8)
+        view[:, 15:23] = tb
+        view[:, 23:31] = tb
+        sec, nsec = np.divmod(t, _NS)
+        view[:, 35:39] = sec.astype("<i4").view(np.uint8).reshape(n, 4)
+        view[:, 39:43] = nsec.astype("<u4").view(np.uint8).reshape(n, 4)
+        return view
+
+    @staticmethod
+    def _split(view: np.ndarray) -> list[bytes]:
+        blob = view.tobytes()
+        size = view.shape[1]
+        return [blob[i : i + size] for i in range(0, len(blob), size)]
+
+    def pack_vector6_series(
+        self, role: str, t_ns: Any, a: Any, b: Any, *, frame_id: str = "base"
+    ) -> tuple[int, list[bytes]]:
+        """The Message records ``write_wrench`` / ``write_wrench_k`` / ``write_twist`` (``role``
+        "wrench" | "wrench_k" | "velocity") would write for each stamp, for :meth:`add_record`.
+        t_ns: int64 [n]; a, b: float64 [shape=(n, 3)]. Returns (channel id, records)."""
+        t = self._series_stamps(role, t_ns)
+        av = np.asarray(a, dtype=np.float64)
+        bv = np.asarray(b, dtype=np.float64)
+        n = t.shape[0]
+        if av.shape != (n, 3) or bv.shape != (n, 3):
+            raise RecordingError(
+                f"{TOPICS[role][0]} series: expected arrays of shape ({n}, 3), got {av.shape} and {bv.shape}"
+            )
+        cid = self._role(role)
+        st, length, frame = _cdr.vector6_struct(frame_id)
+        view = self._series_head(cid, t, st.pack(5, length, cid, 0, 0, 0, _CDR_LE, 0, 0, len(frame), frame, 0, 0, 0,
+                                                 0, 0, 0))
+        view[:, st.size - 48 :] = np.c_[av, bv].astype("<f8").view(np.uint8).reshape(n, 48)
+        return cid, self._split(view)
+
+    def pack_joint_states(
+        self, t_ns: Any, names: Sequence[str], position: Any, velocity: Any, effort: Any, *, frame_id: str = ""
+    ) -> tuple[int, list[bytes]]:
+        """The Message records ``write_joint_state`` would write for each stamp, for
+        :meth:`add_record`. t_ns: int64 [n]; position, velocity, effort: float64
+        [shape=(n, len(names))] each. Returns (channel id, records)."""
+        t = self._series_stamps("joints", t_ns)
+        n, j = t.shape[0], len(names)
+        seqs = [np.asarray(x, dtype=np.float64) for x in (position, velocity, effort)]
+        for label, x in zip(("position", "velocity", "effort"), seqs):
+            if x.shape != (n, j):
+                raise RecordingError(f"{TOPICS['joints'][0]} series: {label} has shape {x.shape}, expected ({n}, {j})")
+        cid = self._role("joints")
+        st, block, frame = _cdr.joint_state_struct(frame_id, tuple(names), j, j, j)
+        head = (5, st.size - 9, cid, 0, 0, 0, _CDR_LE, 0, 0, len(frame), frame, block)
+        zero = [0.0] * j
+        proto = st.pack(*head, j, *zero, j, *zero, j, *zero)
+        view = self._series_head(cid, t, proto)
+        raw = np.frombuffer(proto, dtype=np.uint8)
+        for k, x in enumerate(seqs if j else ()):
+            # where sequence k's doubles lie: the bytes that change when its values are 1.0
+            # (00 00 00 00 00 00 f0 3f), the first change being byte 6 of its first double
+            one = [zero, zero, zero]
+            one[k] = [1.0] * j
+            marked = np.frombuffer(st.pack(*head, j, *one[0], j, *one[1], j, *one[2]), dtype=np.uint8)
+            at = int(np.flatnonzero(marked != raw)[0]) - 6
+            view[:, at : at + 8 * j] = x.astype("<f8").view(np.uint8).reshape(n, 8 * j)
+        return cid, self._split(view)
+
+    def has_roles(self, *roles: str) -> bool:
+        """Whether the channels of these topic roles (``TOPICS`` keys) exist already; packing
+        creates a missing one at once, ahead of where its first message would have created it."""
+        return all(r in self._role_cid for r in roles)
+
+    #: ``add_record(cid, t_ns, record)``: add one record from :meth:`pack_joint_states` /
+    #: :meth:`pack_vector6_series` (channel ``cid``, log time ``t_ns``), in the order the
+    #: messages are to appear; the writer's own ``_add`` (one call less on the hot path).
+    add_record = _add
+
     def write_ep_event(self, t_ns: int, ep: str, kind: str, index: int, params: dict[str, Any] | None = None) -> None:
         """``/tactile/ep_event`` EpEvent: ``kind`` is ``"begin"`` or ``"end"``; params as JSON."""
         if kind not in ("begin", "end"):

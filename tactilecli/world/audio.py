@@ -21,7 +21,9 @@ than its noise.
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from scipy.signal import lfilter
@@ -54,6 +56,26 @@ RUMBLE_HZ = 150.0
 _TONE_DEC = 8
 _TONE_W = (np.arange(_TONE_DEC) / _TONE_DEC).astype(np.float32)
 RUMBLE_GAIN = 0.6
+
+
+_KERNELS: Any = None
+_NO_KERNELS = False
+
+
+def _kernels() -> Any:
+    """The compiled kernels (``tactilecli.world._kernels``), or None: numba missing, or
+    ``TACTILECLI_NO_NUMBA=1`` (read at each call). Both paths give the same samples."""
+    global _KERNELS, _NO_KERNELS
+    if os.environ.get("TACTILECLI_NO_NUMBA", "").strip().lower() not in ("", "0", "false", "no"):
+        return None
+    if _KERNELS is None and not _NO_KERNELS:
+        try:
+            from tactilecli.world import _kernels as k
+
+            _KERNELS = k
+        except ImportError:
+            _NO_KERNELS = True
+    return _KERNELS
 
 
 @dataclass
@@ -175,6 +197,10 @@ class AudioEngine:
         out = np.empty(n + _FADE, np.float32)
         offs = self.rng.integers(0, NOISE_TABLE - _FADE, size=(n + _BLOCK - 1) // _BLOCK)
         out[:_FADE] = 0.0
+        kern = _kernels()
+        if kern is not None:
+            kern.gather(out, table, offs, _BLOCK, _FADE, _FADE_OUT, _FADE_IN)
+            return out[:n]
         for i, o in enumerate(offs):
             a = i * _BLOCK
             seg = out[a:a + _BLOCK + _FADE]
@@ -264,7 +290,11 @@ class AudioEngine:
             amp[g2] = spectrum[g2] * on_ceramic[None, :]
             # the air cavity is driven by every surface impact, harder by the stiffer ceramic
             amp[m - 1] = spectrum[m - 1] * (on_table + 2.0 * on_ceramic)
-            np.add.at(x.T, pos, (amp / self.modal_mass).T)
+            kern = _kernels()
+            if kern is not None:
+                kern.scatter_add(x, pos.astype(np.int64), amp / self.modal_mass)
+            else:
+                np.add.at(x.T, pos, (amp / self.modal_mass).T)
         for name, env in dense.items():
             e = env[idx]
             if name == "friction":
@@ -282,7 +312,16 @@ class AudioEngine:
         ring = (6.0 * self.decay * self.fs).astype(np.int64) + 1  # samples until a mode is 60 dB down
         last_run = idx[-1] == n - 1
         new_state = np.zeros_like(self.state)
-        for s, e in zip(starts, ends):
+        kern = _kernels()
+        if kern is not None:
+            carry = bool(idx[0] == 0 and self.tail_left > 0)
+            zi = np.zeros_like(self.state)
+            if carry:
+                for k in np.flatnonzero(self.state != 0).tolist():
+                    zi[k] = self.poles[k] * self.state[k]
+            kern.resonate(x, y, self.poles, zi, self.state != 0, carry, ring, starts.astype(np.int64),
+                          ends.astype(np.int64), bool(idx[-1] == n - 1), new_state)
+        for s, e in zip(starts, ends) if kern is None else ():
             carry = idx[s] == 0 and self.tail_left > 0
             seg = x[:, s:e] != 0
             has = seg.any(axis=1)

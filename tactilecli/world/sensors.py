@@ -356,8 +356,14 @@ class SensorModel:
         a0 = self.audio_index
         a1 = int((self.index + n) * self.fs // MOTION_RATE)
         na = a1 - a0
-        to_audio = (np.arange(a0, a1) * MOTION_RATE // self.fs - self.index).astype(np.int64)
-        to_audio = np.clip(to_audio, 0, n - 1)
+        # audio sample a takes motion sample clip(a * MOTION_RATE // fs - index, 0, n - 1): motion
+        # sample j repeats for the audio samples from ceil((index + j) fs / MOTION_RATE) on
+        first = -((-(self.index + np.arange(1, n, dtype=np.int64)) * self.fs) // MOTION_RATE)
+        counts = np.diff(np.concatenate([[a0], np.clip(first, a0, a1), [a1]]))
+
+        def to_audio(v: np.ndarray) -> np.ndarray:
+            return np.repeat(v, counts)
+
         if exc_parts:
             smp = np.concatenate([e[0] for e in exc_parts])
             exc = Excitation(
@@ -373,12 +379,12 @@ class SensorModel:
         motor_1k = 0.15 + np.minimum(speed_1k / 0.1, 8.0) + 0.3 * np.minimum(ang_1k, 10.0)
         noise_env: dict[str, np.ndarray] = {}
         if fric_env.any():
-            noise_env["friction"] = fric_env[to_audio]
+            noise_env["friction"] = to_audio(fric_env)
         if band_env.any():
-            noise_env["band"] = band_env[to_audio]
+            noise_env["band"] = to_audio(band_env)
         joint_1k = speed_1k / ARM_LEVER_M + ang_1k  # a representative joint speed (rad/s)
-        audio = self.audio.render(na, exc, motor_env=motor_1k[to_audio], noise_env=noise_env,
-                                  joint_speed=joint_1k[to_audio])
+        audio = self.audio.render(na, exc, motor_env=to_audio(motor_1k), noise_env=noise_env,
+                                  joint_speed=to_audio(joint_1k))
         audio_t0 = self.t0_ns + int(round(a0 * 1e9 / self.fs))
         self.index += n
         self.audio_index = a1

@@ -251,3 +251,14 @@ def test_pace_must_be_a_positive_number(bad: object) -> None:
 def test_sim_driver_config_names_unknown_keys() -> None:
     with pytest.raises(ConfigError, match="unknown key.*n_mic\\b.*expected n_mics, pace"):
         make_driver("sim", DriverRequest(parse_spec(OBJ), config={"n_mic": 2}))
+
+
+def test_packed_series_writes_the_per_message_bytes(tmp_path: Path) -> None:
+    # without observers the session packs each procedure's states at once (_Sink.series); with
+    # one it makes the per-message calls: the files must not differ by a byte
+    seen: list[str] = []
+    plain = capture_trial(parse_spec(OBJ), tmp_path / "a.mcap", seed=6, eps="swing,tap_table", preset="small")
+    observed = capture_trial(parse_spec(OBJ), tmp_path / "b.mcap", seed=6, eps="swing,tap_table", preset="small",
+                             observers=[lambda topic, t, payload: seen.append(topic)])
+    assert seen.count("/franka/joint_states") > 1000
+    assert hashlib.sha256(plain.read_bytes()).digest() == hashlib.sha256(observed.read_bytes()).digest()
