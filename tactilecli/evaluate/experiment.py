@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from concurrent.futures import as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -36,15 +36,14 @@ from typing import Any
 import numpy as np
 
 from tactilecli.dataset import Dataset, open_dataset
-from tactilecli.errors import ConfigError
+from tactilecli.errors import ConfigError, ModelError
 from tactilecli.labels import AXES
 from tactilecli.seeds import parse_seeds
-from tactilecli.train.checkpoint import read_json, write_json
+from tactilecli.jsonio import read_json, write_json
+from tactilecli.progress import ProgressFn
 
 __all__ = ["SUITES", "SUITE_ORDER", "Variant", "parse_seeds", "run_experiment", "run_suites", "summarise",
            "table_markdown"]
-
-ProgressFn = Callable[[int, int | None, str], None]
 
 
 @dataclass(frozen=True)
@@ -117,10 +116,10 @@ def _one(args: tuple[str, str, str, int, dict[str, Any], list[str], list[str | N
         for split in splits:
             if vocab is None:
                 f = run / "eval" / f"{split}.json"
-                doc = read_json(f) if f.is_file() else evaluate(run, dataset, split=split)
+                doc = read_json(f, error=ModelError) if f.is_file() else evaluate(run, dataset, split=split)
             else:
                 f = run / "decode" / f"{vocab}-{split}.json"
-                doc = read_json(f) if f.is_file() else decode(run, dataset, split=split, vocab=vocab)
+                doc = read_json(f, error=ModelError) if f.is_file() else decode(run, dataset, split=split, vocab=vocab)
             per_split[split] = doc["accuracy"]
         result[str(vocab)] = per_split
     return run_dir, seed, result

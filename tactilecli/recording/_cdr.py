@@ -26,7 +26,6 @@ __all__ = [
     "MSG_RECORD_HEAD",
     "STAMPED",
     "audio_head_struct",
-    "joint_state_payload",
     "joint_state_struct",
     "vector6_struct",
 ]
@@ -162,13 +161,3 @@ def joint_state_struct(
             fmt.append(f"{_pad(pos, 8)}x{n}d")
             pos += _pad(pos, 8) + 8 * n
     return struct.Struct("".join(fmt)), block, frame
-
-
-def joint_state_payload(
-    t_ns: int, frame_id: str, names: Sequence[str], position: Any, velocity: Any, effort: Any
-) -> bytes:
-    """sensor_msgs/msg/JointState CDR payload. Arrays: float64 [shape=(n_joints,)] or empty."""
-    b = CdrBuilder().header(t_ns, frame_id).strings(names)
-    for arr in (position, velocity, effort):
-        b.f64_seq(np.asarray(arr, dtype=np.float64).reshape(-1))
-    return b.payload()

@@ -85,7 +85,6 @@ class Scan:
     complete: bool = True
     truncated_at: int | None = None  # byte offset of the first incomplete record
     last_good_offset: int = 0  # end of the last complete record
-    statistics_count: int | None = None
     schema_names: dict[int, str] = field(default_factory=dict)
     #: (buffer, offsets, channel ids) of every chunk message in file order, where the compiled
     #: walk located them (``_decode.decode_located`` decodes many channels in one sweep).
@@ -160,7 +159,6 @@ class _Walker:
         self.metadata: dict[str, dict[str, str]] = {}
         self.attachments = 0
         self.chunk_count = 0
-        self.statistics_count: int | None = None
         self.located: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
     # -------------------------------------------------------------- definitions

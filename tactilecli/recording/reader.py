@@ -8,7 +8,6 @@ message definitions taken from the files themselves.
 
 from __future__ import annotations
 
-import json
 import os
 from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
@@ -592,14 +591,3 @@ def _topic_messages(source: _Source, topics: Iterable[str]) -> Iterator[tuple[st
         if topic in have:
             for t, msg in source.messages(topic):
                 yield topic, t, msg
-
-
-def metadata_json(rec: Recording, name: str, key: str) -> Any:
-    """A JSON-valued metadata entry (e.g. ``tactilecli.trial`` / ``ep_schedule``), parsed."""
-    raw = rec.metadata.get(name, {}).get(key)
-    if raw is None:
-        return None
-    try:
-        return json.loads(raw)
-    except json.JSONDecodeError as exc:
-        raise RecordingError(f"{rec.path}: metadata {name}.{key} is not JSON ({exc})") from exc

@@ -34,11 +34,7 @@ RUN_FORMAT = "tactilecli-rep-run"
 
 
 def read_json(path: Path) -> Any:
-    """:func:`tactilecli.jsonio.read_json` with :class:`ModelError` (a run's file).
-
-    ``read_json`` and ``write_json`` are importable from here for :mod:`tactilecli.evaluate.experiment`;
-    every other module imports :mod:`tactilecli.jsonio`.
-    """
+    """:func:`tactilecli.jsonio.read_json` with :class:`ModelError` (a run's checkpoint file)."""
     return jsonio.read_json(path, error=ModelError)
 
 
