@@ -27,9 +27,9 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
-from tactilecli.world.scenes.build import build_scene_xml, fr3_assets  # noqa: E402
-from tactilecli.world.scenes.record import record_episode  # noqa: E402
-from tactilecli.world.scenes.tasks import sample_objects  # noqa: E402
+from tactilecli.scenes.build import build_scene_xml, fr3_assets  # noqa: E402
+from tactilecli.scenes.record import record_episode  # noqa: E402
+from tactilecli.scenes.tasks import sample_objects  # noqa: E402
 
 
 def _stock_variant(xml: str) -> str:

@@ -25,7 +25,7 @@ class ObjectSplit(str, Enum):
 #: The policy presets as a choice, so that a wrong one is a usage error listing them.
 Preset = Enum("Preset", {name.replace("-", "_"): name for name in PRESETS}, type=str)  # type: ignore[misc]
 
-#: The task scenes (tactilecli.world.scenes.tasks.TASKS, written out: that module loads the simulator).
+#: The task scenes (tactilecli.scenes.tasks.TASKS, written out: that module loads the simulator).
 TASK_HELP = "Task scene: rearrange | rearrange-coffee | pour | open-box."
 _PRESET_WHAT = {"cpu": "minutes on a 2-core CPU", "tiny": "a smoke test: seconds, learns nothing useful",
                 "default": "the full-size model", "state": "no cameras: joints, gripper, TCP pose",

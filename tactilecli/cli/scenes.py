@@ -32,7 +32,7 @@ def demos(
     as_json: Annotated[bool, typer.Option("--json", help="Print the index as one JSON document.")] = False,
 ) -> None:
     """Record scripted-expert demonstrations of a task scene as MCAP files."""
-    from tactilecli.world.scenes import record_demos
+    from tactilecli.scenes import record_demos
 
     with lazy_progress(f"demos {task}", as_json) as on_progress:  # drawn once the inputs are checked
         index = record_demos(task, out, episodes=episodes, objects=objects.value, jobs=jobs, seed=seed,

@@ -152,7 +152,7 @@ def benchmark_cmd(
     as_json: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
 ) -> None:
     """Build the paper-shaped benchmark (train / seen / unseen recordings and benchmark.json)."""
-    from tactilecli.world.benchmark import build_benchmark
+    from tactilecli.scenes.benchmark import build_benchmark
 
     if preset not in ("small", "paper"):
         raise ConfigError(f"--preset {preset!r}: expected 'small' or 'paper'")

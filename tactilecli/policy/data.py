@@ -49,7 +49,7 @@ class DemoSet:
     def with_tcp(self) -> DemoSet:
         """Compute the TCP pose of every step from the joints (``tcp``: float32 (S, 9)), once."""
         if self.tcp is None:
-            from tactilecli.world.scenes.kinematics import tcp_features
+            from tactilecli.scenes.kinematics import tcp_features
 
             self.tcp = tcp_features(np.asarray(self.qpos))
         return self

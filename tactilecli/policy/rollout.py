@@ -1,7 +1,7 @@
 """Closed-loop evaluation of a trained policy in a task scene (paper section 4.4, Appendix E).
 
 ``evaluate_policy(run, task, *, episodes, objects, seed)``: one scene
-(``tactilecli.world.scenes.make_env`` at the policy's image size and microphone count), reset
+(``tactilecli.scenes.make_env`` at the policy's image size and microphone count), reset
 for each episode (the scene draws objects and placements from its seeded RNG); for each object in turn the object context is inferred
 from a fresh exploration of that object using only the EPs the token learner favours (never the
 label, except for ``oracle``), then the policy runs on that object until it outputs an idle chunk
@@ -102,12 +102,12 @@ def _save_strip(frames: np.ndarray, path: Path) -> None:
 
 def _default_env_factory() -> EnvFactory:
     try:
-        from tactilecli.world.scenes import make_env
+        from tactilecli.scenes import make_env
     except ImportError:
         try:  # the package may not re-export it
-            from tactilecli.world.scenes.env import make_env
+            from tactilecli.scenes.env import make_env
         except ImportError as exc:
-            raise ModelError(f"evaluate-policy needs the task scenes (tactilecli.world.scenes.make_env): {exc}") from exc
+            raise ModelError(f"evaluate-policy needs the task scenes (tactilecli.scenes.make_env): {exc}") from exc
     return make_env
 
 

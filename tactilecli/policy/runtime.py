@@ -75,7 +75,7 @@ class PolicyRunner:
             raw["ext"] = np.asarray(obs.ext)[None]
             raw["wrist"] = np.asarray(obs.wrist)[None]
         else:
-            from tactilecli.world.scenes.kinematics import tcp_features
+            from tactilecli.scenes.kinematics import tcp_features
 
             raw["tcp"] = tcp_features(qpos)
         return make_batch(raw, self._context, self._xyz, self.norm)

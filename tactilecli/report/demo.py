@@ -2,7 +2,7 @@
 
 Stages and what marks each complete (a complete stage is skipped, so a crashed demo resumes)::
 
-    benchmark   OUT/benchmark/benchmark.json         tactilecli.world.benchmark.build_benchmark
+    benchmark   OUT/benchmark/benchmark.json         tactilecli.scenes.benchmark.build_benchmark
     dataset     OUT/dataset/manifest.json            tactilecli.dataset.ingest
     train       OUT/run/model.safetensors            tactilecli.train.train_rep (resume=True once config.json exists)
     evaluate    OUT/run/eval/{seen,unseen}.json      tactilecli.evaluate.evaluate
@@ -120,7 +120,7 @@ def run_demo(
             on_stage(name, status, secs)
 
     stage("benchmark", (bench / "benchmark.json").is_file(),
-          lambda cb: _call("tactilecli.world.benchmark", "build_benchmark")(bench, preset="small", jobs=jobs, on_progress=cb))
+          lambda cb: _call("tactilecli.scenes.benchmark", "build_benchmark")(bench, preset="small", jobs=jobs, on_progress=cb))
     stage("dataset", (data / "manifest.json").is_file(),
           lambda cb: _call("tactilecli.dataset", "ingest")([bench], data, jobs=jobs, on_progress=cb))
     stage("train", (run / "model.safetensors").is_file(),

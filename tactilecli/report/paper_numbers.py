@@ -113,7 +113,7 @@ def _pol(task: str, objects: str, rows: list[tuple[str, str, tuple[int, int], tu
 
 
 #: Table ``policy-results-all``: task -> rows (seen, then unseen). Task keys are the toolkit's task
-#: scenes (``tactilecli.world.scenes.TASKS``): (a) ``rearrange``, (b) ``rearrange-coffee`` (the
+#: scenes (``tactilecli.scenes.TASKS``): (a) ``rearrange``, (b) ``rearrange-coffee`` (the
 #: three-container subset), (c) ``pour``, (d) ``open-box`` (DeltaHand in the paper).
 POLICY_RESULTS: dict[str, tuple[PaperPolicyRow, ...]] = {
     "rearrange": tuple(

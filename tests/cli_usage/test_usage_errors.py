@@ -104,7 +104,7 @@ def test_flags_show_as_flags_and_every_option_has_help() -> None:
 
 def test_help_texts_name_what_exists() -> None:
     from tactilecli.policy.act.configuration import PRESETS, preset_config
-    from tactilecli.world.scenes.tasks import TASKS
+    from tactilecli.scenes.tasks import TASKS
 
     out = runner.invoke(app, ["evaluate-policy", "--help"], env={"COLUMNS": "200"}).output
     assert "open_box" not in out and all(t in out for t in TASKS)

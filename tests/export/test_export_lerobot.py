@@ -268,7 +268,7 @@ def test_world_demos_through_lerobot_and_back(tmp_path: Path) -> None:
     """What `world demos` + `ingest-demos` produce exports, and imports back for the policy."""
     from tactilecli.dataset.demos import ingest_demos
     from tactilecli.policy.data import open_demos
-    from tactilecli.world.scenes.record import record_demos
+    from tactilecli.scenes.record import record_demos
 
     record_demos("pour", tmp_path / "mcap", episodes=1, objects="seen", seed=3, image_size=(32, 32))
     demos = tmp_path / "demos"

@@ -1,6 +1,6 @@
 """A scene with the documented TaskEnv interface, for testing the rollout loop on its own.
 
-It is not a physics scene (that is tactilecli.world.scenes): the joints follow the commanded
+It is not a physics scene (that is tactilecli.scenes): the joints follow the commanded
 action exactly, and the current object counts as placed when joints 0 and 1 come within
 ``radius`` of one of the strategy targets of ``tests/policy/conftest.py``; the strategy of the
 nearest target is the one executed. Overall success also needs the gripper width within 5 mm

@@ -1,4 +1,4 @@
-"""The rollout loop in the real task scene (tactilecli.world.scenes), with a small trained policy."""
+"""The rollout loop in the real task scene (tactilecli.scenes), with a small trained policy."""
 
 from __future__ import annotations
 
@@ -14,15 +14,15 @@ from tests.conftest import IN_CI
 
 
 def _scenes_available() -> bool:
-    return importlib.util.find_spec("tactilecli.world.scenes.env") is not None
+    return importlib.util.find_spec("tactilecli.scenes.env") is not None
 
 
 @pytest.mark.slow
 def test_rollout_in_the_rearrange_scene(tmp_path: Path, oracle_run: Path) -> None:
     if not _scenes_available():
         if IN_CI:
-            pytest.fail("tactilecli.world.scenes is missing; CI=true, so this is a failure")
-        pytest.skip("tactilecli.world.scenes (the task scenes) is not in this tree yet")
+            pytest.fail("tactilecli.scenes is missing; CI=true, so this is a failure")
+        pytest.skip("tactilecli.scenes (the task scenes) is not in this tree yet")
     run = tmp_path / "run"
     shutil.copytree(oracle_run, run)
     doc = evaluate_policy(run, "rearrange", episodes=1, objects="unseen", max_steps_per_object=6, strips=1)
@@ -41,11 +41,11 @@ def test_recorded_demos_to_rollout(tmp_path: Path) -> None:
     """The real pipeline: record_demos -> ingest_demos -> train_policy -> evaluate_policy (pour)."""
     if not _scenes_available():
         if IN_CI:
-            pytest.fail("tactilecli.world.scenes is missing; CI=true, so this is a failure")
-        pytest.skip("tactilecli.world.scenes (the task scenes) is not in this tree yet")
+            pytest.fail("tactilecli.scenes is missing; CI=true, so this is a failure")
+        pytest.skip("tactilecli.scenes (the task scenes) is not in this tree yet")
     from tactilecli.dataset.demos import ingest_demos
     from tactilecli.policy import open_demos, train_policy
-    from tactilecli.world.scenes import record_demos
+    from tactilecli.scenes import record_demos
     from tests.policy.conftest import TINY
 
     record_demos("pour", tmp_path / "raw", episodes=2, objects="seen", seed=3, image_size=(32, 32))

@@ -25,9 +25,9 @@ SMALL = {"model": {"dim": 32, "n_heads": 2, "ff_dim": 64, "n_encoder_layers": 1,
 
 
 def test_tcp_features_are_the_scene_tcp_pose() -> None:
-    from tactilecli.world.scenes.build import HOME_Q
-    from tactilecli.world.scenes.kinematics import tcp_features
-    from tactilecli.world.scenes.sim import SceneSim
+    from tactilecli.scenes.build import HOME_Q
+    from tactilecli.scenes.kinematics import tcp_features
+    from tactilecli.scenes.sim import SceneSim
 
     sim = SceneSim([], furniture=())
     q = np.asarray(HOME_Q) + np.array([0.3, 0.2, -0.1, 0.3, 0.2, -0.2, 0.5])

@@ -102,13 +102,13 @@ def quick_report(monkeypatch: pytest.MonkeyPatch) -> list[list[Path]]:
 @pytest.fixture
 def chain(monkeypatch: pytest.MonkeyPatch) -> Chain:
     c = Chain()
-    bench = types.ModuleType("tactilecli.world.benchmark")
+    bench = types.ModuleType("tactilecli.scenes.benchmark")
     bench.build_benchmark = c.build_benchmark  # type: ignore[attr-defined]
     train = types.ModuleType("tactilecli.train")
     train.train_rep = c.train_rep  # type: ignore[attr-defined]
     evaluate = types.ModuleType("tactilecli.evaluate")
     evaluate.evaluate, evaluate.decode, evaluate.embed = c.evaluate, c.decode, c.embed  # type: ignore[attr-defined]
-    monkeypatch.setitem(sys.modules, "tactilecli.world.benchmark", bench)
+    monkeypatch.setitem(sys.modules, "tactilecli.scenes.benchmark", bench)
     monkeypatch.setitem(sys.modules, "tactilecli.train", train)
     monkeypatch.setitem(sys.modules, "tactilecli.evaluate", evaluate)
     monkeypatch.setattr(tactilecli.dataset, "ingest", c.ingest, raising=False)
@@ -175,7 +175,7 @@ def test_demo_cli_prints_accuracies_and_report(chain: Chain, quick_report: list[
 
 
 def test_demo_names_a_missing_stage(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
-    monkeypatch.setitem(sys.modules, "tactilecli.world.benchmark", None)
+    monkeypatch.setitem(sys.modules, "tactilecli.scenes.benchmark", None)
     with pytest.raises(ConfigError, match=r"demo: needs tactilecli\.world\.benchmark\.build_benchmark"):
         run_demo(tmp_path / "demo")
     with pytest.raises(ConfigError, match="--jobs 0"):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tactilecli.world.scenes.tasks import object_pool
+from tactilecli.scenes.tasks import object_pool
 
 
 def pick(task: str, objects: str, **want: str):

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from tactilecli.world.scenes.expert import ExpertConfig
-from tactilecli.world.scenes.tasks import sample_objects
+from tactilecli.scenes.expert import ExpertConfig
+from tactilecli.scenes.tasks import sample_objects
 
 from .conftest import pick, placed
 from .test_success_scenes import _run
@@ -68,7 +68,7 @@ def test_rearrange_wrong_attempt_on_air(rigid_liquid) -> None:
 def test_untouched_object_has_no_attempt(rigid_liquid) -> None:
     env = _run("rearrange", [placed(rigid_liquid)], strategies=["top_liquid"])[0]
     # a second, scripted-idle scene: no command at all
-    from tactilecli.world.scenes.env import make_env
+    from tactilecli.scenes.env import make_env
 
     idle = make_env("rearrange", objects="seen", seed=0, render=False, audio=False)
     idle.reset(placements=[placed(rigid_liquid)])

@@ -15,7 +15,7 @@ from typer.testing import CliRunner
 
 from tactilecli.dataset.demos import SEGMENT_COLUMNS, ingest_demos, open_demos
 from tactilecli.errors import ConfigError, DatasetError
-from tactilecli.world.scenes.record import record_demos, record_episode
+from tactilecli.scenes.record import record_demos, record_episode
 
 
 @pytest.fixture(scope="module")

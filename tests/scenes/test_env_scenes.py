@@ -8,9 +8,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from tactilecli.errors import ConfigError
-from tactilecli.world.scenes import make_env
-from tactilecli.world.scenes.expert import Expert
-from tactilecli.world.scenes.sim import retained_fraction
+from tactilecli.scenes import make_env
+from tactilecli.scenes.expert import Expert
+from tactilecli.scenes.sim import retained_fraction
 
 from .conftest import placed
 

@@ -11,8 +11,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from tactilecli.world.scenes.expert import Expert
-from tactilecli.world.scenes.sim import SceneSim
+from tactilecli.scenes.expert import Expert
+from tactilecli.scenes.sim import SceneSim
 
 from .conftest import pick
 

@@ -9,10 +9,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tactilecli.world.scenes.env import make_env
-from tactilecli.world.scenes.episode import run_expert
-from tactilecli.world.scenes.expert import Expert, ExpertConfig
-from tactilecli.world.scenes.tasks import check_episode
+from tactilecli.scenes.env import make_env
+from tactilecli.scenes.episode import run_expert
+from tactilecli.scenes.expert import Expert, ExpertConfig
+from tactilecli.scenes.tasks import check_episode
 
 from .conftest import pick, placed
 
@@ -71,9 +71,9 @@ def test_rearrange_wrong_place_is_a_decision_failure(rigid_liquid) -> None:
 
 
 def test_rearrange_weak_grip_drops_heavy_object_in_transport() -> None:
-    from tactilecli.world.scenes._spec import FRICTION
-    from tactilecli.world.scenes.sim import K_GRIP
-    from tactilecli.world.scenes.tasks import object_pool
+    from tactilecli.scenes._spec import FRICTION
+    from tactilecli.scenes.sim import K_GRIP
+    from tactilecli.scenes.tasks import object_pool
 
     heavy = max((s for s in object_pool("rearrange", "seen") if s.rigidity == "rigid"), key=lambda s: s.mass_kg)
     # A squeeze whose friction capacity is 85% of the object's weight: it cannot even lift it.
@@ -127,7 +127,7 @@ def test_pour_empty_strategy_on_filled_container_is_wrong() -> None:
 @pytest.mark.slow
 def test_open_box_good_and_wrong_box() -> None:
     rng = np.random.default_rng(3)
-    from tactilecli.world.scenes.tasks import sample_objects
+    from tactilecli.scenes.tasks import sample_objects
 
     boxes = sample_objects("open-box", "seen", rng)
     heavy = next(i for i, (s, _, _) in enumerate(boxes) if s.content != "empty")

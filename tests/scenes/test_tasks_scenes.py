@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from tactilecli.errors import ConfigError
-from tactilecli.world.scenes._spec import SceneObjectSpec
-from tactilecli.world.scenes.tasks import (
+from tactilecli.scenes._spec import SceneObjectSpec
+from tactilecli.scenes.tasks import (
     STRATEGIES,
     TASKS,
     expected_strategy,

@@ -11,7 +11,7 @@ import pytest
 from typer.testing import CliRunner
 
 from tactilecli.cli.main import app
-from tactilecli.world import benchmark as bench_mod
+from tactilecli.scenes import benchmark as bench_mod
 from tactilecli.world.catalogue import plan_trials
 
 runner = CliRunner()

@@ -19,7 +19,7 @@ from backports import zstd
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
-import tactilecli.world.benchmark as bench_mod
+import tactilecli.scenes.benchmark as bench_mod
 from tactilecli.labels import AXIS_CLASSES
 from tactilecli.world.catalogue import containers, plan_trials
 

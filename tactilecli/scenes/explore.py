@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from tactilecli.errors import ConfigError
-from tactilecli.world.scenes._spec import SceneObjectSpec
+from tactilecli.scenes._spec import SceneObjectSpec
 
 __all__ = ["explore_object"]
 

@@ -14,7 +14,7 @@ import mujoco
 import numpy as np
 
 from tactilecli.errors import ConfigError
-from tactilecli.world.scenes.build import build_scene_xml
+from tactilecli.scenes.build import build_scene_xml
 
 __all__ = ["TCP_FEATURES", "tcp_features"]
 

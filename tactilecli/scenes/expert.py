@@ -14,9 +14,9 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from tactilecli.world.scenes.build import BOX_SIZE, HOME_Q
-from tactilecli.world.scenes.layout import PLACE_OFFSETS, PLACES, SINK, region_of
-from tactilecli.world.scenes.sim import CONTROL_HZ, MAX_WIDTH, SceneSim
+from tactilecli.scenes.build import BOX_SIZE, HOME_Q
+from tactilecli.scenes.layout import PLACE_OFFSETS, PLACES, SINK, region_of
+from tactilecli.scenes.sim import CONTROL_HZ, MAX_WIDTH, SceneSim
 
 __all__ = ["SIDE_SEEDS", "SIDE_Q", "Expert", "ExpertConfig", "rot_side", "rot_top"]
 

@@ -13,9 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tactilecli.world.scenes.env import Observation, TaskEnv
-from tactilecli.world.scenes.expert import Expert
-from tactilecli.world.scenes.tasks import expected_strategy
+from tactilecli.scenes.env import Observation, TaskEnv
+from tactilecli.scenes.expert import Expert
+from tactilecli.scenes.tasks import expected_strategy
 
 __all__ = ["Segment", "StepRecord", "expert_plan", "run_expert"]
 

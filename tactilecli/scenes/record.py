@@ -33,11 +33,11 @@ import numpy as np
 from tactilecli.errors import ConfigError, RecordingError
 from tactilecli.jsonio import write_json
 from tactilecli.progress import ProgressFn
-from tactilecli.world.scenes.audio import SAMPLE_RATE
-from tactilecli.world.scenes.env import make_env
-from tactilecli.world.scenes.episode import StepRecord, run_expert
-from tactilecli.world.scenes.sim import CONTROL_HZ
-from tactilecli.world.scenes.tasks import expected_strategy, task_spec
+from tactilecli.scenes.audio import SAMPLE_RATE
+from tactilecli.scenes.env import make_env
+from tactilecli.scenes.episode import StepRecord, run_expert
+from tactilecli.scenes.sim import CONTROL_HZ
+from tactilecli.scenes.tasks import expected_strategy, task_spec
 
 __all__ = ["DEMO_FORMAT_VERSION", "JOINT_NAMES", "record_demos", "record_episode"]
 

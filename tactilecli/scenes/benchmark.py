@@ -1,8 +1,8 @@
 """Build the paper-shaped benchmark as recordings: DIR/<split>/<trial_id>.mcap + DIR/benchmark.json.
 
 Each trial goes through the same capture session and simulated driver as ``tactilecli capture``
-(imported lazily from :mod:`tactilecli.drivers`: the world room itself never depends on the
-drivers; only this entry point wires the two together). Trials run in parallel processes; each
+(:mod:`tactilecli.drivers`, imported lazily so that the CLI's ``--help`` stays light; ``scenes``
+sits above ``drivers``, the physics core in :mod:`tactilecli.world` below them). Trials run in parallel processes; each
 is written as ``<trial_id>.mcap.partial`` and renamed when complete, so an interrupted build
 resumes where it stopped (a finished file is deterministic and is kept).
 """

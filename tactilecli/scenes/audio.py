@@ -1,6 +1,6 @@
 """Fingertip microphones during manipulation: the world's contact-sound model driven by MuJoCo.
 
-Each 15 Hz step the scene's contact excitations (:class:`~tactilecli.world.scenes.sim.ContactEvent`:
+Each 15 Hz step the scene's contact excitations (:class:`~tactilecli.scenes.sim.ContactEvent`:
 rises of the normal force at the pads and between the object and the furniture, sliding at the
 pads) become an :class:`tactilecli.world.audio.Excitation` for the object the fingers touch, and
 the world's :class:`~tactilecli.world.audio.AudioEngine` of that object renders the step's
@@ -18,8 +18,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from tactilecli.world.scenes._spec import SceneObjectSpec
-from tactilecli.world.scenes.sim import CONTROL_HZ, ContactEvent
+from tactilecli.scenes._spec import SceneObjectSpec
+from tactilecli.scenes.sim import CONTROL_HZ, ContactEvent
 
 __all__ = ["MEL_FRAMES", "SAMPLE_RATE", "WINDOW_SAMPLES", "SceneMicrophones"]
 

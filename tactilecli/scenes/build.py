@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 
 from tactilecli.errors import ConfigError
-from tactilecli.world.scenes._spec import SceneObjectSpec
-from tactilecli.world.scenes.layout import BIN, SHELF_SLOTS, SINK, Region
+from tactilecli.scenes._spec import SceneObjectSpec
+from tactilecli.scenes.layout import BIN, SHELF_SLOTS, SINK, Region
 
 __all__ = ["BOX_SIZE", "HOME_Q", "SceneBuild", "build_scene_xml", "fr3_assets"]
 

@@ -13,10 +13,10 @@ from pathlib import Path
 import numpy as np
 
 from tactilecli.errors import ConfigError
-from tactilecli.world.scenes._spec import SceneObjectSpec
-from tactilecli.world.scenes.audio import MEL_FRAMES, SceneMicrophones, mel_of_window
-from tactilecli.world.scenes.sim import CONTROL_HZ, SceneSim
-from tactilecli.world.scenes.tasks import EpisodeResult, check_episode, sample_objects, task_spec
+from tactilecli.scenes._spec import SceneObjectSpec
+from tactilecli.scenes.audio import MEL_FRAMES, SceneMicrophones, mel_of_window
+from tactilecli.scenes.sim import CONTROL_HZ, SceneSim
+from tactilecli.scenes.tasks import EpisodeResult, check_episode, sample_objects, task_spec
 
 __all__ = ["Observation", "SceneObject", "TaskEnv", "make_env"]
 
@@ -153,7 +153,7 @@ class TaskEnv:
 
     def exploration(self, i: int, *, eps: list[str] | None = None, seed: int = 0, out: Path | None = None) -> Path:
         """A fresh exploration recording of object ``i`` through the synthetic world's capture."""
-        from tactilecli.world.scenes.explore import explore_object
+        from tactilecli.scenes.explore import explore_object
 
         sim = self._require()
         if not 0 <= i < len(sim.specs):

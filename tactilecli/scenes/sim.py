@@ -31,9 +31,9 @@ import mujoco  # noqa: E402
 import numpy as np
 
 from tactilecli.errors import ConfigError
-from tactilecli.world.scenes._spec import FRICTION, SceneObjectSpec
-from tactilecli.world.scenes.build import BOX_SIZE, HOME_Q, build_scene_xml
-from tactilecli.world.scenes.layout import SINK, region_of
+from tactilecli.scenes._spec import FRICTION, SceneObjectSpec
+from tactilecli.scenes.build import BOX_SIZE, HOME_Q, build_scene_xml
+from tactilecli.scenes.layout import SINK, region_of
 
 __all__ = ["ATTEMPT_WIDTH_STEP_M", "Attempts", "ContactEvent", "GraspState", "SceneSim", "retained_fraction"]
 

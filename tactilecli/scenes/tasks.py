@@ -22,10 +22,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from tactilecli.errors import ConfigError
-from tactilecli.world.scenes._spec import SceneObjectSpec, scene_spec
-from tactilecli.world.scenes.build import BOX_SIZE
-from tactilecli.world.scenes.layout import SPAWN, region_of
-from tactilecli.world.scenes.sim import SceneSim
+from tactilecli.scenes._spec import SceneObjectSpec, scene_spec
+from tactilecli.scenes.build import BOX_SIZE
+from tactilecli.scenes.layout import SPAWN, region_of
+from tactilecli.scenes.sim import SceneSim
 
 __all__ = [
     "OBJECT_SETS",
