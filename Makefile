@@ -13,7 +13,7 @@ export MUJOCO_GL ?= egl
 export HF_HUB_OFFLINE := 1
 export TRANSFORMERS_OFFLINE := 1
 
-.PHONY: venv demo test bench clean lerobot-check
+.PHONY: venv demo lint test bench clean lerobot-check
 
 venv: $(STAMP)
 
@@ -28,6 +28,12 @@ $(STAMP): pyproject.toml
 
 demo: venv
 	$(VENV)/bin/tactilecli demo --out $(DEMO_OUT) --jobs $(JOBS)
+
+# ruff (pyflakes, bugbear, isort, pyupgrade) and mypy, configured in pyproject.toml; mypy keeps
+# its cache in .mypy_cache (a cold run takes about a minute, a warm one seconds).
+lint: venv
+	$(PY) -m ruff check tactilecli tests benchmarks
+	$(PY) -m mypy
 
 test: venv
 	$(PY) -m pytest -n $(JOBS) --dist loadgroup -q
@@ -51,4 +57,4 @@ lerobot-check: venv $(LEROBOT_VENV)/.installed
 	LEROBOT_VENV=$(abspath $(LEROBOT_VENV)) $(PY) -m pytest -q -s -p no:xdist tests/export/test_lerobot_loader.py
 
 clean:
-	rm -rf $(VENV) out .pytest_cache .hypothesis
+	rm -rf $(VENV) out .pytest_cache .hypothesis .mypy_cache .ruff_cache
