@@ -95,20 +95,22 @@ def _human(info: dict[str, Any], *, wide: bool = False) -> None:
         out(f"warning: {w}", "yellow")
 
 
-def register(app: typer.Typer, groups: dict[str, typer.Typer]) -> None:
-    @app.command("inspect")
-    @cli_command
-    def inspect_cmd(
-        file: Annotated[Path, typer.Argument(help="An MCAP file, a ROS 1 .bag or a rosbag2 folder.")],
-        json_out: Annotated[bool, typer.Option("--json", help="Print one JSON document on stdout.")] = False,
-        wide: Annotated[bool, typer.Option("--wide", help="Print long values (ep_schedule, types) whole "
-                                           "instead of fitting 80 columns.")] = False,
-    ) -> None:
-        """Show a recording's topics, types, message counts, rates, duration, gaps and metadata."""
-        from tactilecli.recording import inspect_recording
+@cli_command
+def inspect_cmd(
+    file: Annotated[Path, typer.Argument(help="An MCAP file, a ROS 1 .bag or a rosbag2 folder.")],
+    json_out: Annotated[bool, typer.Option("--json", help="Print one JSON document on stdout.")] = False,
+    wide: Annotated[bool, typer.Option("--wide", help="Print long values (ep_schedule, types) whole "
+                                       "instead of fitting 80 columns.")] = False,
+) -> None:
+    """Show a recording's topics, types, message counts, rates, duration, gaps and metadata."""
+    from tactilecli.recording import inspect_recording
 
-        info = inspect_recording(file)
-        if json_out:
-            emit_json(info)
-        else:
-            _human(info, wide=wide)
+    info = inspect_recording(file)
+    if json_out:
+        emit_json(info)
+    else:
+        _human(info, wide=wide)
+
+
+def register(app: typer.Typer, groups: dict[str, typer.Typer]) -> None:
+    app.command("inspect")(inspect_cmd)

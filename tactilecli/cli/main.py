@@ -1,7 +1,11 @@
 """The ``tactilecli`` application: one Typer app, command modules registered into it.
 
-Each command module exposes ``register(app, groups)``; ``groups`` holds the shared sub-apps
-(``world``) so that several modules can add commands to one group.
+One way to register a command: a command module (:data:`COMMAND_MODULES`) defines each command
+as a module-level function wrapped in ``@cli_command`` (no ``@app.command`` at import), imports
+what the command needs inside its body (``--help`` loads no heavy library), and exposes
+``register(app, groups)``, which only binds those functions to their names
+(``app.command("probe")(probe_cmd)``) and creates the module's own sub-apps. ``groups`` holds
+the shared sub-apps (``world``) so that several modules can add commands to one group.
 
 Exit codes, the same for every command: 0 success; 1 any error, usage errors included (an
 unknown option, a bad option value, a missing argument, no command: one line ``error: ...``

@@ -18,6 +18,7 @@ class ObjectSet(str, Enum):
     unseen = "unseen"
 
 
+@cli_command
 def demos(
     task: Annotated[str, typer.Argument(help="rearrange | rearrange-coffee | pour | open-box")],
     out: Annotated[Path, typer.Option("--out", "-o", help="Folder for the episode .mcap files and demos.json.")],
@@ -42,6 +43,7 @@ def demos(
         emit_json(index)
 
 
+@cli_command
 def ingest_demos_cmd(
     inputs: Annotated[list[Path], typer.Argument(help="Demonstration .mcap files or folders of them.")],
     out: Annotated[Path, typer.Option("--out", "-o", help="Demo dataset folder to write.")],
@@ -58,5 +60,5 @@ def ingest_demos_cmd(
 
 
 def register(app: typer.Typer, groups: dict[str, typer.Typer]) -> None:
-    groups["world"].command("demos")(cli_command(demos))
-    app.command("ingest-demos")(cli_command(ingest_demos_cmd))
+    groups["world"].command("demos")(demos)
+    app.command("ingest-demos")(ingest_demos_cmd)

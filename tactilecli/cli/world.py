@@ -14,6 +14,7 @@ from tactilecli.errors import ConfigError, RecordingError
 __all__ = ["register"]
 
 
+@cli_command
 def capture_cmd(
     out: Annotated[Path, typer.Option("--out", "-o", help="Recording to write (.mcap).", dir_okay=False)],
     driver: Annotated[str, typer.Option("--driver", help="sim | franky")] = "sim",
@@ -40,6 +41,7 @@ def capture_cmd(
     from tactilecli.drivers.registry import DRIVERS, load_driver_config
     from tactilecli.drivers.schedule import PRESETS, make_schedule
     from tactilecli.drivers.trials import capture_trial
+    from tactilecli.recording.topics import TOPICS
     from tactilecli.world.objects import parse_spec
 
     # every check before the announcement and the bar
@@ -70,11 +72,12 @@ def capture_cmd(
                   f"{len(schedule)} procedures, {schedule.duration_s:.1f} s")
     with progress_bar("capture", schedule.duration_s, disable=as_json) as advance:
         state = {"n": 0, "ep": "transit"}
+        ep_topic, wrench_topic = TOPICS["ep_event"][0], TOPICS["wrench"][0]
 
         def observe(topic: str, t_ns: int, payload: object) -> None:
-            if topic == "/tactile/ep_event" and isinstance(payload, dict):
+            if topic == ep_topic and isinstance(payload, dict):
                 state["ep"] = str(payload["ep"]) if payload.get("kind") == "begin" else "transit"
-            elif topic == "/franka/ee_wrench":  # 100 Hz: advance the bar once per second of trial
+            elif topic == wrench_topic:  # 100 Hz: advance the bar once per second of trial
                 state["n"] += 1
                 if state["n"] % 100 == 0:
                     advance(1.0, status=state["ep"])
@@ -97,6 +100,7 @@ def capture_cmd(
         console.print(f"wrote {path} ({result['bytes'] / 1e6:.1f} MB, {result['duration_s']} s)")
 
 
+@cli_command
 def catalogue_cmd(
     as_json: Annotated[bool, typer.Option("--json", help="Print as JSON.")] = False,
     wide: Annotated[bool, typer.Option("--wide", help="Add the wall and contents substances (about 110 "
@@ -143,6 +147,7 @@ def catalogue_cmd(
                   f"unseen {n['unseen']}", markup=False, highlight=False, soft_wrap=True)
 
 
+@cli_command
 def benchmark_cmd(
     out: Annotated[Path, typer.Option("--out", "-o", help="Benchmark folder to write.", file_okay=False)],
     preset: Annotated[str, typer.Option("--preset", help="small (100 trials of ~50 s) | paper (190 of ~223 s)")]
@@ -158,14 +163,16 @@ def benchmark_cmd(
         raise ConfigError(f"--preset {preset!r}: expected 'small' or 'paper'")
     with lazy_progress(f"benchmark ({preset})", as_json) as on_progress:  # opens with the library's total
         manifest = build_benchmark(out, preset=preset, jobs=jobs, seed=seed, on_progress=on_progress)
+    import json
+
+    doc = json.loads(manifest.read_text())
     if as_json:
-        import json
-
-        emit_json({"manifest": str(manifest), **json.loads(manifest.read_text())})
+        emit_json({"manifest": str(manifest), **doc})
     else:
-        console.print(f"wrote {manifest} ({total} trials)")
+        console.print(f"wrote {manifest} ({doc['n_trials']} trials)")
 
 
+@cli_command
 def listen_cmd(
     path: Annotated[Path, typer.Argument(help="Recording (.mcap, rosbag).", exists=True)],
     out: Annotated[Path, typer.Option("--out", "-o", help="WAV file to write.", dir_okay=False)],
@@ -179,7 +186,7 @@ def listen_cmd(
     import dataclasses
     import os
 
-    from tactilecli.recording import read_recording
+    from tactilecli.recording import TOPICS, read_recording
     from tactilecli.recording.topicmap import BUILTIN_MAPS
 
     if not out.parent.is_dir():
@@ -188,7 +195,8 @@ def listen_cmd(
                                      joints=None, ep_event=None)
     rec = read_recording(path, audio_only)
     if rec.audio is None or rec.audio.samples.size == 0:
-        raise RecordingError(f"{path}: no audio messages; expected /tactile/audio (see `tactilecli inspect`)")
+        raise RecordingError(f"{path}: no audio messages; expected {TOPICS['audio'][0]} "
+                             "(see `tactilecli inspect`)")
     a = rec.audio
     import numpy as np
 
@@ -213,8 +221,8 @@ def listen_cmd(
 
 
 def register(app: typer.Typer, groups: dict[str, typer.Typer]) -> None:
-    app.command("capture")(cli_command(capture_cmd))
+    app.command("capture")(capture_cmd)
     world = groups["world"]
-    world.command("catalogue")(cli_command(catalogue_cmd))
-    world.command("benchmark")(cli_command(benchmark_cmd))
-    world.command("listen")(cli_command(listen_cmd))
+    world.command("catalogue")(catalogue_cmd)
+    world.command("benchmark")(benchmark_cmd)
+    world.command("listen")(listen_cmd)
