@@ -125,9 +125,8 @@ def bench_train_step(preset: str, steps: int, *, image: int, bf16: bool, batch_s
 def bench_train_loop(epochs: int) -> dict:
     """samples/s of the whole train_policy loop (data, augmentation, step) on a synthetic demo set."""
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-    from tests.policy.conftest import write_demoset
-
     from tactilecli.policy import train_policy
+    from tests.policy.conftest import write_demoset
 
     with tempfile.TemporaryDirectory() as tmp:
         ds = write_demoset(Path(tmp) / "demos", episodes=6, steps=60, idle=10, size=96)

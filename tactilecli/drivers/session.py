@@ -20,7 +20,6 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-
 from tactilecli.drivers.base import Microphone, Procedure, Robot
 from tactilecli.drivers.schedule import Schedule, schedule_from_procedures
 from tactilecli.errors import RecordingError, Terminated

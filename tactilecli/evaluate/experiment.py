@@ -37,10 +37,10 @@ import numpy as np
 
 from tactilecli.dataset import Dataset, open_dataset
 from tactilecli.errors import ConfigError, ModelError
-from tactilecli.labels import AXES
-from tactilecli.seeds import parse_seeds
 from tactilecli.jsonio import read_json, write_json
+from tactilecli.labels import AXES
 from tactilecli.progress import ProgressFn
+from tactilecli.seeds import parse_seeds
 
 __all__ = ["SUITES", "SUITE_ORDER", "Variant", "parse_seeds", "run_experiment", "run_suites", "summarise",
            "table_markdown"]

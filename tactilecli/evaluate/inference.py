@@ -23,9 +23,9 @@ import torch
 
 from tactilecli.dataset import Dataset, open_dataset
 from tactilecli.errors import ConfigError, DatasetError, ModelError
+from tactilecli.jsonio import atomic_path, write_json
 from tactilecli.labels import AXES, AXIS_CLASSES, EP_ORDER
 from tactilecli.text import Vocabulary, embed_texts, resolve_vocab
-from tactilecli.jsonio import atomic_path, write_json
 from tactilecli.train.checkpoint import LoadedRun, load_run
 from tactilecli.train.data import TrialIndex, build_index
 from tactilecli.train.predict import Predictions, accuracy, classify, predict, predict_prefixes

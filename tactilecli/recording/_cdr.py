@@ -14,7 +14,6 @@ from __future__ import annotations
 import functools
 import struct
 from collections.abc import Sequence
-from typing import Any
 
 import numpy as np
 

@@ -26,8 +26,6 @@ import os
 import sys
 from typing import Any
 
-import numpy as np
-
 __all__ = ["enabled", "kernels"]
 
 _KERNELS: Any = None

@@ -146,7 +146,7 @@ def _as_scene(obj: object, visual_key: str, shape: str = "cylinder") -> SceneObj
     return SceneObjectSpec(**{**base.__dict__, "object_id": oid, "visual_key": visual_key, "shape": shape})
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def object_pool(task: str, objects: str) -> tuple[SceneObjectSpec, ...]:
     """Every (container, contents) the task draws from for ``objects`` = ``seen`` | ``unseen``."""
     task_spec(task)

@@ -14,7 +14,7 @@ from tactilecli.dataset import ingest, open_dataset
 from tactilecli.errors import DatasetError, RecordingError
 from tactilecli.features.logmel import LogMelConfig
 
-from .recordings import NS, T0_NS, Spec, audio_signal, vector_signal, write
+from .recordings import Spec, audio_signal, vector_signal, write
 
 
 @pytest.mark.slow

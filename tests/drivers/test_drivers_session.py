@@ -15,12 +15,12 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 
+from tactilecli.drivers.base import Procedure
 from tactilecli.drivers.registry import DriverRequest, load_driver_config, make_driver
 from tactilecli.drivers.schedule import make_schedule
 from tactilecli.drivers.session import capture
 from tactilecli.drivers.trials import capture_trial
 from tactilecli.errors import ConfigError, DriverError, RecordingError, SafetyError
-from tactilecli.drivers.base import Procedure
 from tactilecli.recording import load_topic_map, read_recording
 from tactilecli.recording.topicmap import StreamSource
 from tactilecli.world.objects import parse_spec

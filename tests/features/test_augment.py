@@ -9,7 +9,11 @@ from hypothesis import strategies as st
 
 from tactilecli.errors import ConfigError
 from tactilecli.features.augment import (
-    Augment, AugmentConfig, drop_freq_stripes, drop_time_segments, gaussian_noise,
+    Augment,
+    AugmentConfig,
+    drop_freq_stripes,
+    drop_time_segments,
+    gaussian_noise,
 )
 
 

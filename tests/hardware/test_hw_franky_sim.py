@@ -12,9 +12,9 @@ import wave
 import numpy as np
 import pytest
 
+from tactilecli.drivers.audio_devices import WavMicrophone
 from tactilecli.drivers.base import Procedure
 from tactilecli.drivers.franky import FrankyConfig, FrankyRobot
-from tactilecli.drivers.audio_devices import WavMicrophone
 from tactilecli.drivers.schedule import schedule_from_procedures
 from tactilecli.drivers.session import capture
 from tactilecli.errors import DriverError, SafetyError

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 import torch
 
-from tactilecli.evaluate.live import LiveDecoder
 from tactilecli.errors import ModelError
+from tactilecli.evaluate.live import LiveDecoder
 from tactilecli.labels import AXES, AXIS_CLASSES
 from tactilecli.models.config import ModelConfig
 from tactilecli.models.model import TactileRepModel

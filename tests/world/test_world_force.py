@@ -13,7 +13,6 @@ from tactilecli.drivers.trials import capture_trial
 from tactilecli.recording import read_recording
 from tactilecli.world.objects import make_object
 from tactilecli.world.sensors import MOTION_RATE, Motion, simulate_sensors
-
 from tests.world.test_world_physics import held_motion
 
 

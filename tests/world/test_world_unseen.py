@@ -7,7 +7,7 @@ import math
 import pytest
 
 from tactilecli.world import physics
-from tactilecli.world.catalogue import UNSEEN_SPOTS, EVAL_SPOTS, TRAIN_SPOTS, containers, plan_trials
+from tactilecli.world.catalogue import EVAL_SPOTS, TRAIN_SPOTS, UNSEEN_SPOTS, containers, plan_trials
 from tactilecli.world.materials import CONTENT_SUBSTANCES
 from tactilecli.world.objects import inner_volume, make_container, make_object, parse_spec
 
