@@ -1,7 +1,7 @@
 """The dataset store: a folder of Parquet tables and memory-mappable ``.npy`` arrays.
 
 Layout (docs/architecture.md, docs/dataset.md; manifest schema in
-``schemas/dataset-manifest.schema.json``)::
+``tactilecli/schemas/dataset-manifest.schema.json``)::
 
     DATASET/
       manifest.json     format "tactilecli-dataset", version, counts, rates, arrays, sources
@@ -31,6 +31,7 @@ import pandas as pd
 
 from tactilecli.errors import DatasetError
 from tactilecli.jsonio import read_doc, to_jsonable, write_json
+from tactilecli.schemas import load_schema
 
 __all__ = [
     "ARRAY_NAMES",
@@ -68,17 +69,11 @@ _DEFAULT_FIELDS: dict[str, Any] = {
 }
 
 
-def _schema_path() -> Path:
-    return Path(__file__).resolve().parents[2] / "schemas" / "dataset-manifest.schema.json"
-
-
 def _validate_manifest(manifest: Mapping[str, Any], where: Path) -> None:
-    schema_file = _schema_path()
-    if not schema_file.is_file():  # installed without the repository's schemas/: skip, not fail
-        return
     import jsonschema
 
-    schema = json.loads(schema_file.read_text())
+    # Package data (tactilecli/schemas/): an installation without it is an error, not a skip.
+    schema = load_schema("dataset-manifest", error=DatasetError)
     try:
         jsonschema.validate(manifest, schema)
     except jsonschema.ValidationError as exc:

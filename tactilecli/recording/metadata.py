@@ -7,7 +7,8 @@
 ``status`` (complete | interrupted | failed), ``last_stamp_ns``, ``procedures_done``,
 ``procedures_total``, ``stopped_in`` (the procedure running at the stop), ``reason``; a
 recording whose capture was killed has none. MCAP metadata maps strings to strings, so every value is a
-string. :data:`METADATA_SCHEMA` equals ``schemas/recording-metadata.schema.json``.
+string. :data:`METADATA_SCHEMA` equals ``tactilecli/schemas/recording-metadata.schema.json``
+(package data, :func:`tactilecli.schemas.load_schema`; a test keeps them equal).
 """
 
 from __future__ import annotations

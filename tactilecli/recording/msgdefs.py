@@ -5,8 +5,9 @@ type, then each dependency after a ``====`` separator line and ``MSG: pkg/Name``
 ``AnyReader`` and ``mcap-ros2-support`` decode them with no ROS install and no plugin.
 
 The toolkit's own type ``tactilecli_msgs/msg/EpEvent`` lives in
-``schemas/tactilecli_msgs/msg/EpEvent.msg``; :data:`EP_EVENT_MSG` is the same text (a test keeps
-them equal). ``audio_common_msgs`` follows the ``ros-drivers/audio_common`` package.
+``tactilecli/schemas/tactilecli_msgs/msg/EpEvent.msg`` (package data,
+:func:`tactilecli.schemas.msg_definition`); :data:`EP_EVENT_MSG` is the same text (a test keeps them
+equal). ``audio_common_msgs`` follows the ``ros-drivers/audio_common`` package.
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """Topic maps: which topic and which field of its messages feeds each stream of a Recording.
 
 Built in: ``tactilecli`` (the toolkit's own convention), ``franka_ros2`` and ``franka_ros``.
-User maps are YAML or TOML files validated against ``schemas/topic-map.schema.json``
+User maps are YAML or TOML files validated against ``tactilecli/schemas/topic-map.schema.json``
 (:data:`TOPIC_MAP_SCHEMA` is the same document), e.g.::
 
     name: my_lab

@@ -10,9 +10,10 @@ import pytest
 
 from tactilecli.errors import ConfigError
 from tactilecli.evaluate import parse_seeds, run_experiment, summarise, table_markdown
+from tactilecli.schemas import load_schema
 from tests.train.synth import make_dataset
 
-SCHEMA = json.loads((Path(__file__).resolve().parents[2] / "schemas" / "metrics.schema.json").read_text())
+SCHEMA = load_schema("metrics")
 
 
 def test_parse_seeds() -> None:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import pytest
@@ -10,13 +9,12 @@ import pytest
 from tactilecli.errors import TopicMapError
 from tactilecli.recording import BUILTIN_MAPS, TopicMap, load_topic_map, read_recording
 from tactilecli.recording.topicmap import TOPIC_MAP_SCHEMA
+from tactilecli.schemas import load_schema
 from tests.recording.conftest import write_trial
-
-ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_schema_file_matches_embedded_schema() -> None:
-    assert json.loads((ROOT / "schemas/topic-map.schema.json").read_text()) == TOPIC_MAP_SCHEMA
+    assert load_schema("topic-map") == TOPIC_MAP_SCHEMA
 
 
 def test_builtins() -> None:

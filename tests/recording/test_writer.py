@@ -15,13 +15,12 @@ from rosbags.highlevel import AnyReader
 from tactilecli.errors import RecordingError
 from tactilecli.recording import COMPRESSIONS, RecordingWriter
 from tactilecli.recording.msgdefs import EP_EVENT_MSG
+from tactilecli.schemas import load_schema, msg_definition
 from tests.recording.conftest import JOINTS, write_trial
-
-ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_ep_event_msg_file_matches_embedded_definition() -> None:
-    assert (ROOT / "schemas/tactilecli_msgs/msg/EpEvent.msg").read_text() == EP_EVENT_MSG
+    assert msg_definition("tactilecli_msgs/msg/EpEvent") == EP_EVENT_MSG
 
 
 @pytest.mark.parametrize("compression", COMPRESSIONS)
@@ -239,7 +238,7 @@ def test_bad_options(tmp_path: Path) -> None:
 def test_metadata_schema_file_and_validation(tmp_path: Path) -> None:
     from tactilecli.recording.metadata import METADATA_SCHEMA
 
-    assert json.loads((ROOT / "schemas/recording-metadata.schema.json").read_text()) == METADATA_SCHEMA
+    assert load_schema("recording-metadata") == METADATA_SCHEMA
     with RecordingWriter(tmp_path / "m.mcap") as w:
         w.add_metadata("tactilecli.object", {"object_id": "cup-1", "content": "granular", "geometry": '{"r": 0.04}'})
         w.add_metadata("my_lab.notes", {"operator": "ada"})

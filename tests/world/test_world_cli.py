@@ -12,10 +12,10 @@ from typer.testing import CliRunner
 
 from tactilecli.cli.main import app
 from tactilecli.scenes import benchmark as bench_mod
+from tactilecli.schemas import load_schema
 from tactilecli.world.catalogue import plan_trials
 
 runner = CliRunner()
-SCHEMAS = Path(__file__).resolve().parents[2] / "schemas"
 
 
 def test_capture_and_listen(tmp_path: Path) -> None:
@@ -25,7 +25,7 @@ def test_capture_and_listen(tmp_path: Path) -> None:
     assert r.exit_code == 0, r.output
     doc = json.loads(r.stdout)
     assert doc["path"] == str(out) and doc["eps"] == ["shake"] and out.stat().st_size == doc["bytes"]
-    jsonschema.validate(doc["object"], json.loads((SCHEMAS / "object-spec.schema.json").read_text()))
+    jsonschema.validate(doc["object"], load_schema("object-spec"))
     wav = tmp_path / "c.wav"
     r = runner.invoke(app, ["world", "listen", str(out), "--out", str(wav), "--json"])
     assert r.exit_code == 0, r.output
@@ -83,7 +83,7 @@ def test_benchmark_layout_and_resume(tmp_path: Path, monkeypatch: pytest.MonkeyP
     manifest = bench_mod.build_benchmark(tmp_path / "b", preset="small", jobs=2,
                                          on_progress=lambda d, t, s: seen.append((d, t)))
     doc = json.loads(manifest.read_text())
-    jsonschema.validate(doc, json.loads((SCHEMAS / "benchmark.schema.json").read_text()))
+    jsonschema.validate(doc, load_schema("benchmark"))
     assert doc["format"] == "tactilecli-benchmark" and doc["preset"] == "small"
     for split in ("train", "seen", "unseen"):
         (rel,) = doc["splits"][split]
