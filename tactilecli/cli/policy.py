@@ -12,10 +12,9 @@ import typer
 from tactilecli.cli._common import LazyBar, cli_command, console, emit_json, progress_bar
 from tactilecli.errors import ConfigError
 from tactilecli.policy.act.configuration import PRESETS, ContextKind
-from tactilecli.config import parse_sets
 from tactilecli.seeds import parse_seeds
 
-__all__ = ["register"]
+__all__ = ["parse_seeds", "parse_sets", "register"]
 
 
 class ObjectSplit(str, Enum):
@@ -35,6 +34,24 @@ PRESET_HELP = "Model/training preset: " + ", ".join(
     f"{name} ({_PRESET_WHAT[name]})" if name in _PRESET_WHAT else name for name in PRESETS) + "."
 
 
+def parse_sets(items: list[str]) -> dict[str, dict[str, Any]]:
+    """``["model.dim=64", "train.lr=1e-3"]`` -> ``{"model": {"dim": 64}, "train": {"lr": 0.001}}`` (values as JSON)."""
+    import json
+
+    out: dict[str, dict[str, Any]] = {}
+    for item in items:
+        key, sep, raw = item.partition("=")
+        section, dot, name = key.strip().partition(".")
+        if not sep or not dot or section not in ("model", "train") or not name:
+            raise ConfigError(f"--set {item!r}: expected model.FIELD=VALUE or train.FIELD=VALUE")
+        try:
+            value = json.loads(raw)
+        except json.JSONDecodeError:
+            value = raw
+        out.setdefault(section, {})[name] = value
+    return out
+
+
 def _episode_line(ep: int, episodes: int, rows: list[dict[str, Any]]) -> str:
     """One evaluate-policy episode on one line: per object, id, expected>executed strategy, result."""
     parts = []
@@ -48,17 +65,19 @@ def _episode_line(ep: int, episodes: int, rows: list[dict[str, Any]]) -> str:
 
 
 def _train_overrides(epochs: int | None, batch_size: int | None, vibro: bool | None, bf16: bool,
-                     sets: list[str] | None = None) -> dict[str, Any]:
+                     sets: list[str] | None = None) -> dict[str, dict[str, Any]]:
     out = parse_sets(sets or [])
+    train: dict[str, Any] = out.get("train", {})
     if epochs is not None:
-        out["train.epochs"] = epochs
+        train["epochs"] = epochs
     if batch_size is not None:
-        out["train.batch_size"] = batch_size
+        train["batch_size"] = batch_size
     if bf16:
-        out["train.bf16"] = True
+        train["bf16"] = True
+    model = out.get("model", {})
     if vibro is not None:  # None: the preset's choice (on for the vision presets, off for state)
-        out.setdefault("model.use_vibro", vibro)
-    return out
+        model.setdefault("use_vibro", vibro)
+    return {"model": model, "train": train}
 
 
 @cli_command
@@ -73,7 +92,7 @@ def train_policy_cmd(
     vibro: Annotated[bool | None, typer.Option("--vibro/--no-vibro", help="Use the online vibrotactile token (vision + tactile; default: the preset's, off for --obs state).")] = None,
     obs: Annotated[str | None, typer.Option("--obs", help="Observation: vision (both cameras, the paper's) or state (joints, gripper width, TCP pose; no cameras; the state preset).")] = None,
     bf16: Annotated[bool, typer.Option("--bf16", help="Autocast the forward pass to bfloat16.")] = False,
-    sets: Annotated[list[str] | None, typer.Option("--set", metavar="SECTION.FIELD=VALUE", help="Override a field: model.dim=64, train.lr=1e-3 (repeatable; the value is read as JSON, else as text, then as the field's type).")] = None,
+    sets: Annotated[list[str] | None, typer.Option("--set", help="Override a field: model.dim=64, train.lr=1e-3 (repeatable).")] = None,
     resume: Annotated[bool, typer.Option("--resume", help="Continue from RUN/checkpoints/last.*.")] = False,
     seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the validation split, initialisation and augmentation.")] = 0,
     json_out: Annotated[bool, typer.Option("--json", help="Print the metrics as JSON on stdout.")] = False,
@@ -145,7 +164,7 @@ def policy_experiment_cmd(
     epochs: Annotated[int | None, typer.Option("--epochs", min=1, help="Override the preset's epochs.")] = None,
     variants: Annotated[str | None, typer.Option("--variants", help="Comma-separated subset of the configurations.")] = None,
     obs: Annotated[str | None, typer.Option("--obs", help="Observation of every run: vision or state (the state preset).")] = None,
-    sets: Annotated[list[str] | None, typer.Option("--set", metavar="SECTION.FIELD=VALUE", help="Override a field for every run, as train-policy --set (repeatable).")] = None,
+    sets: Annotated[list[str] | None, typer.Option("--set", help="Override a field for every run (repeatable).")] = None,
     json_out: Annotated[bool, typer.Option("--json", help="Print the experiment as JSON on stdout.")] = False,
 ) -> None:
     """Train and evaluate the paper's six policy configurations over seeds."""
@@ -154,7 +173,7 @@ def policy_experiment_cmd(
     seed_list = parse_seeds(seeds)
     overrides = parse_sets(sets or [])
     if epochs:
-        overrides["train.epochs"] = epochs
+        overrides.setdefault("train", {})["epochs"] = epochs
     names = [v.strip() for v in variants.split(",") if v.strip()] if variants else None
     with progress_bar("policy-experiment", None, disable=json_out) as advance:
         doc = run_policy_experiment(task, dataset, out, seeds=seed_list, rep=rep, ce_rep=ce_rep, preset=preset.value,
