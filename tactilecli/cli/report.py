@@ -54,7 +54,7 @@ def demo(
     A stage whose output is complete is skipped, so an interrupted demo resumes where it stopped.
     """
     from tactilecli.labels import AXES
-    from tactilecli.report.demo import run_demo
+    from tactilecli.pipeline import run_demo
 
     def on_stage(name: str, status: str, secs: float) -> None:
         console.print(f"[green]✓[/] {name:<9} {status} ({secs:.1f} s)" if status == "ran" else f"[dim]- {name:<9} skipped (complete)[/]")

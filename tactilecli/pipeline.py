@@ -1,4 +1,8 @@
-"""``run_demo``: the whole representation pipeline on the small synthetic benchmark, then a report.
+"""The demo chain, stage by stage, over the library functions: ``run_demo`` runs the whole
+representation pipeline on the small synthetic benchmark, then a report (``tactilecli demo``).
+
+It sits just below ``cli`` (above ``report``, whose builder is its last stage): each stage is the
+library function of one subcommand, imported when the stage runs.
 
 Stages and what marks each complete (a complete stage is skipped, so a crashed demo resumes)::
 

@@ -1,6 +1,7 @@
-"""`tactilecli demo` orchestration: stage order, arguments, skipping complete stages, resuming after a
-crash, and the printed result. The stage functions are replaced by small stand-ins that write the
-documented files (the real chain runs in test_report_e2e.py)."""
+"""`tactilecli demo` orchestration (tactilecli.pipeline.run_demo): stage order, arguments, skipping
+complete stages, resuming after a crash, and the printed result. The stage functions are replaced by
+small stand-ins that write the documented files (the real chain runs in
+tests/report/test_report_e2e.py)."""
 
 from __future__ import annotations
 
@@ -16,9 +17,8 @@ from typer.testing import CliRunner
 import tactilecli.dataset
 from tactilecli.cli.main import app
 from tactilecli.errors import ConfigError, ModelError
-from tactilecli.report import run_demo
-
-from ._inputs_factory import write_embed, write_json, write_run
+from tactilecli.pipeline import run_demo
+from tests.report._inputs_factory import write_embed, write_json, write_run
 
 runner = CliRunner()
 
@@ -176,7 +176,7 @@ def test_demo_cli_prints_accuracies_and_report(chain: Chain, quick_report: list[
 
 def test_demo_names_a_missing_stage(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
     monkeypatch.setitem(sys.modules, "tactilecli.scenes.benchmark", None)
-    with pytest.raises(ConfigError, match=r"demo: needs tactilecli\.world\.benchmark\.build_benchmark"):
+    with pytest.raises(ConfigError, match=r"demo: needs tactilecli\.scenes\.benchmark\.build_benchmark"):
         run_demo(tmp_path / "demo")
     with pytest.raises(ConfigError, match="--jobs 0"):
         run_demo(tmp_path / "demo", jobs=0)
