@@ -67,7 +67,7 @@ def record_episode(task: str, out_dir: Path, *, objects: str, seed: int, episode
                    explorations: dict[str, str] | None = None, render: bool = True) -> dict[str, object]:
     """Run the expert for one episode and write its MCAP; returns the index entry. ``render=False``
     records black camera frames (for camera-free policies: rendering is most of an episode's cost)."""
-    from tactilecli.recording import RecordingWriter
+    from tactilecli.recording import TOPICS, RecordingWriter
     from tactilecli.recording.metadata import FORMAT_VERSION
 
     name = episode_name(task, objects, seed, episode)
@@ -91,19 +91,19 @@ def record_episode(task: str, out_dir: Path, *, objects: str, seed: int, episode
                 q = rec.obs.qpos.astype(np.float64)
                 writer.write_joint_state(t, JOINT_NAMES, [*q[:7], q[7] / 2.0])
                 a = rec.action
-                writer.write_message("/franka/joint_commands", "sensor_msgs/msg/JointState", t,
+                writer.write_message(*TOPICS["demo_commands"], t,
                                      {"name": list(JOINT_NAMES), "position": [*map(float, a[:7]), float(a[7]) / 2.0]})
-                writer.write_image("/camera/ext/image/compressed", t, _jpeg(rec.obs.ext, jpeg_quality), frame_id="ext")
-                writer.write_image("/camera/wrist/image/compressed", t, _jpeg(rec.obs.wrist, jpeg_quality),
+                writer.write_image(TOPICS["demo_ext"][0], t, _jpeg(rec.obs.ext, jpeg_quality), frame_id="ext")
+                writer.write_image(TOPICS["demo_wrist"][0], t, _jpeg(rec.obs.wrist, jpeg_quality),
                                    frame_id="wrist")
-                writer.write_message("/task/target", "geometry_msgs/msg/PointStamped", t,
+                writer.write_message(*TOPICS["demo_target"], t,
                                      {"point": {"x": float(rec.target_xyz[0]), "y": float(rec.target_xyz[1]),
                                                 "z": float(rec.target_xyz[2])}})
                 if rec.segment != last_segment[0]:
                     last_segment[0] = rec.segment
                     i = rec.segment
                     spec = sim.specs[i]
-                    writer.write_message("/task/strategy", "std_msgs/msg/String", t, {"data": json.dumps(
+                    writer.write_message(*TOPICS["demo_strategy"], t, {"data": json.dumps(
                         {"segment": i, "object_index": i, "object_id": spec.object_id,
                          "strategy": expected_strategy(task, spec)}, sort_keys=True)})
                 if rec.audio is not None:
