@@ -1,7 +1,8 @@
 """The embedding figure: a 2-D layout of object embeddings with the text anchors, one panel per axis.
 
 Reads ``RUN/embed/<split>.parquet`` (``trial_id``, labels, ``embedding`` list<float32>, optionally
-``embedding_<axis>`` per-axis projections) and ``RUN/anchors.safetensors``. The layout is UMAP
+``embedding_<axis>`` per-axis projections) and ``RUN/anchors.safetensors`` (the anchors in the object
+space that train-rep stored; nothing is recomputed from the model). The layout is UMAP
 from :data:`UMAP_FROM_POINTS` points up, t-SNE (scikit-learn) below, since UMAP's numba JIT
 costs tens of seconds per process, and PCA below :data:`MIN_UMAP_POINTS`; each panel's title
 names its method and the report's notes say when it is not UMAP. umap-learn is imported only
@@ -20,7 +21,7 @@ import numpy as np
 from tactilecli.errors import ConfigError
 from tactilecli.labels import AXES, AXIS_CLASSES
 
-__all__ = ["EmbedTable", "embedding_figure", "read_anchors", "read_embed_table"]
+__all__ = ["EmbedTable", "embedding_figure", "read_anchors", "read_embed_table", "text_space_only"]
 
 #: UMAP neighbourhood size for many points; reduced to fit fewer.
 N_NEIGHBORS = 15
@@ -93,36 +94,16 @@ def read_embed_table(path: Path) -> EmbedTable:
     return EmbedTable(path, [str(t) for t in df["trial_id"]], labels, vectors, selected)
 
 
-def _object_space(text: np.ndarray, config: dict[str, Any] | None) -> np.ndarray | None:
-    """Map (C, text_dim) text anchors into the run's object space with its fixed projection.
+def read_anchors(path: Path) -> dict[str, tuple[list[str], np.ndarray]]:
+    """Text anchors per axis in the object space, as the run stored them: ``{axis: (classes, float32 (C, D))}``.
 
-    The projection is the model's own seeded map (``tactilecli.models.text_projection``), rebuilt
-    from ``config["model"]`` (``d_obj``, ``text_dim``, ``text_proj_seed``); ``None`` without them.
-    """
-    model = (config or {}).get("model")
-    if not isinstance(model, dict) or "d_obj" not in model:
-        return None
-    try:
-        from tactilecli.models.model import text_projection
-
-        proj = text_projection(int(model["d_obj"]), int(model.get("text_dim", text.shape[1])),
-                               int(model.get("text_proj_seed", 0))).numpy()
-    except Exception:  # a run written by another version: anchors are then left out
-        return None
-    if proj.shape[1] != text.shape[1]:
-        return None
-    out = text.astype(np.float32) @ proj.T
-    return out / np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-12)
-
-
-def read_anchors(path: Path, config: dict[str, Any] | None = None) -> dict[str, tuple[list[str], np.ndarray]]:
-    """Text anchors per axis in the object space: ``{axis: (classes, float32 (C, D))}``.
-
-    Accepted tensors in ``anchors.safetensors``: ``object.<axis>`` (C, d_obj), already in the
-    object space; ``text.<axis>`` (C, text_dim), mapped with the run's projection (see
-    :func:`_object_space`); ``<axis>`` (C, D); or ``<axis>/<class>`` (also ``.``/``:``) with shape
-    (D,) or (n_prompts, D), prompts averaged. ``C`` follows ``AXIS_CLASSES``. Unrecognised layouts
-    give an empty result (the figure then shows the objects only).
+    Accepted tensors in ``anchors.safetensors``: ``object.<axis>`` (C, d_obj), what ``train-rep``
+    writes beside the 384-d ``text.<axis>``; ``<axis>`` (C, D); or ``<axis>/<class>`` (also
+    ``.``/``:``) with shape (D,) or (n_prompts, D), prompts averaged. ``C`` follows ``AXIS_CLASSES``.
+    Text-space anchors alone (``text.<axis>``, a run written before train-rep stored
+    ``object.<axis>``) are not mapped: the report reads what the run wrote and never rebuilds the
+    model's projection (:func:`text_space_only` tells the caller). Unrecognised layouts give an
+    empty result (the figure then shows the objects only).
     """
     from safetensors.numpy import load_file
 
@@ -134,15 +115,11 @@ def read_anchors(path: Path, config: dict[str, Any] | None = None) -> dict[str, 
     for axis in AXES:
         classes = list(AXIS_CLASSES[axis])
 
-        def full(t: np.ndarray | None) -> bool:
-            return t is not None and t.ndim == 2 and t.shape[0] == len(classes)
+        def full(t: np.ndarray | None, n: int = len(classes)) -> bool:
+            return t is not None and t.ndim == 2 and t.shape[0] == n
 
         if full(tensors.get(f"object.{axis}")):
             out[axis] = (classes, tensors[f"object.{axis}"].astype(np.float32))
-            continue
-        if full(tensors.get(f"text.{axis}")):
-            mapped = _object_space(tensors[f"text.{axis}"], config)
-            out[axis] = (classes, mapped if mapped is not None else tensors[f"text.{axis}"].astype(np.float32))
             continue
         if full(tensors.get(axis)):
             out[axis] = (classes, tensors[axis].astype(np.float32))
@@ -158,6 +135,18 @@ def read_anchors(path: Path, config: dict[str, Any] | None = None) -> dict[str, 
         if found:
             out[axis] = (found, np.stack(vecs))
     return out
+
+
+def text_space_only(path: Path) -> bool:
+    """True when ``anchors.safetensors`` holds ``text.<axis>`` anchors but none in the object space."""
+    from safetensors import safe_open
+
+    try:
+        with safe_open(str(path), framework="numpy") as f:
+            keys = set(f.keys())
+    except Exception as exc:
+        raise ConfigError(f"{path}: not a safetensors file ({type(exc).__name__}: {exc})") from exc
+    return any(f"text.{a}" in keys for a in AXES) and not any(f"object.{a}" in keys for a in AXES)
 
 
 def _project(x: np.ndarray, seed: int) -> tuple[np.ndarray, str]:

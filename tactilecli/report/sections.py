@@ -205,13 +205,17 @@ def _embed_runs(inputs: Inputs) -> list[Run]:
 
 
 def embedding(inputs: Inputs, out: Path) -> Section:
-    from tactilecli.report.embedding import embedding_figure, read_anchors, read_embed_table
+    from tactilecli.report.embedding import embedding_figure, read_anchors, read_embed_table, text_space_only
 
     runs = _embed_runs(inputs)
     if not runs:
         raise Omitted("no RUN/embed/<split>.parquet among the inputs")
     run = runs[0]
-    anchors = read_anchors(run.anchors, run.config) if run.anchors else {}
+    anchors = read_anchors(run.anchors) if run.anchors else {}
+    if run.anchors and not anchors and text_space_only(run.anchors):
+        raise Omitted(f"{run.anchors} holds text-space anchors only (a run from before train-rep stored them in the "
+                      "object space as object.<axis>); the report does not rebuild the model's projection: "
+                      "train the run again to draw this figure")
     sec = Section("embedding", "Embedding space",
                   f"UMAP of the object embeddings of run {run.path} together with its text anchors (★), one panel per "
                   "axis, coloured by the true label (the paper's embedding figure).")

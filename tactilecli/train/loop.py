@@ -154,7 +154,10 @@ def train_rep(
     ddp = torch.nn.parallel.DistributedDataParallel(model, find_unused_parameters=True) if world > 1 else model
     anchors = {a: model.anchor_space(t) for a, t in anchors_text.items()}
     if rank == 0:
-        write_tensors(run / "anchors.safetensors", {f"text.{a}": t for a, t in anchors_text.items()},
+        # text.<axis>: the 384-d anchors (load_run maps them with the model); object.<axis>: the same in
+        # the object space, as trained against, which the report draws (it never rebuilds the model).
+        write_tensors(run / "anchors.safetensors",
+                      {**{f"text.{a}": t for a, t in anchors_text.items()}, **{f"object.{a}": t for a, t in anchors.items()}},
                       metadata={"text_model": model_id()})
 
     amp = torch.autocast("cpu", dtype=torch.bfloat16) if tcfg.amp == "bf16" else nullcontext()

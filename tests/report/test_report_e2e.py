@@ -7,6 +7,7 @@ import csv
 import io
 import json
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -63,6 +64,48 @@ def test_report_of_a_real_run(tiny_run: tuple[Path, Path], tmp_path: Path) -> No
     assert [r["Run / vocabulary"] for r in vocab] == ["run / training (from RUN/eval)", "run / paraphrases", "run / strict"]
     # 6 trials + anchors: fewer points than UMAP's default 15 neighbours, still a UMAP layout (no PCA fallback)
     assert not any("PCA" in n for n in doc["notes"])
+
+
+@pytest.mark.slow
+def test_the_report_draws_the_anchors_the_run_stored(tiny_run: tuple[Path, Path], tmp_path: Path) -> None:
+    """train-rep stores its anchors in the object space (object.<axis>, beside the 384-d text.<axis>);
+    the report draws those without importing the model, and omits the figure for an older run whose
+    anchors.safetensors holds the text-space anchors only."""
+    import numpy as np
+    from safetensors.numpy import load_file, save_file
+
+    from tactilecli.labels import AXES, AXIS_CLASSES
+    from tactilecli.report import build_report_detailed
+    from tactilecli.train import load_run
+
+    run, _ = tiny_run
+    stored = load_file(str(run / "anchors.safetensors"))
+    loaded = load_run(run)
+    d_obj = loaded.config["model"]["d_obj"]
+    for axis in AXES:
+        assert stored[f"object.{axis}"].shape == (len(AXIS_CLASSES[axis]), d_obj)
+        assert stored[f"text.{axis}"].shape == (len(AXIS_CLASSES[axis]), 384)
+        np.testing.assert_allclose(stored[f"object.{axis}"], loaded.anchors[axis].numpy(), rtol=1e-6, atol=1e-6)
+
+    code = ("import json, sys; from pathlib import Path; from tactilecli.report import build_report_detailed; "
+            "r = build_report_detailed([Path(sys.argv[1])], Path(sys.argv[2])); "
+            "print(json.dumps({'sections': r.sections, 'notes': r.notes, 'figures': [str(f) for f in r.figures], "
+            "'models': sorted(m for m in sys.modules if m.startswith(('tactilecli.models', 'tactilecli.train')))}))")
+    proc = subprocess.run([sys.executable, "-c", code, str(run), str(tmp_path / "report")], capture_output=True,
+                          text=True, timeout=600, env={**os.environ, "HF_HUB_OFFLINE": "1"}, check=False)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    doc = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert "embedding" in doc["sections"] and any(Path(f).name == "embedding-seen.png" for f in doc["figures"])
+    assert not any("anchors" in n for n in doc["notes"]), doc["notes"]  # drawn, no dimension mismatch
+    assert doc["models"] == [], "the report imported the model to draw the anchors"
+
+    old = tmp_path / "old-run"
+    shutil.copytree(run, old)
+    save_file({k: v for k, v in stored.items() if k.startswith("text.")}, str(old / "anchors.safetensors"))
+    res = build_report_detailed([old], tmp_path / "old-report")
+    assert "embedding" not in res.sections and "tokens" in res.sections
+    assert "text-space anchors only" in res.omitted["Embedding space"]
+    assert not (tmp_path / "old-report" / "figures" / "embedding-seen.png").exists()
 
 
 def test_bad_run_file_fails_in_a_subprocess(tmp_path: Path) -> None:

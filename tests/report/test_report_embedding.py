@@ -14,7 +14,7 @@ from PIL import Image
 
 from tactilecli.labels import AXES, AXIS_CLASSES, EP_ORDER
 from tactilecli.report import build_report_detailed
-from tactilecli.report.embedding import _project, embedding_figure, read_anchors, read_embed_table
+from tactilecli.report.embedding import _project, embedding_figure, read_anchors, read_embed_table, text_space_only
 from tactilecli.report.tokens import ep_counts, parse_tokens, trial_timeline
 
 from ._inputs_factory import DIM, write_json, write_run
@@ -58,21 +58,18 @@ def test_token_cells_in_every_accepted_form(value) -> None:  # type: ignore[no-u
 def test_anchor_layouts(tmp_path: Path) -> None:
     from safetensors.numpy import save_file
 
-    from tactilecli.models.model import text_projection
-
     rng = np.random.default_rng(3)
-    text = {a: rng.normal(size=(len(c), 384)).astype(np.float32) for a, c in AXIS_CLASSES.items()}
-    save_file({f"text.{a}": v for a, v in text.items()}, str(tmp_path / "a.safetensors"))
-    config = {"model": {"d_obj": 32, "text_dim": 384, "text_proj_seed": 5}}
-    anchors = read_anchors(tmp_path / "a.safetensors", config)
-    proj = text_projection(32, 384, 5).numpy()
-    expect = text["material"] @ proj.T
-    expect /= np.linalg.norm(expect, axis=1, keepdims=True)
+    text = {f"text.{a}": rng.normal(size=(len(c), 384)).astype(np.float32) for a, c in AXIS_CLASSES.items()}
+    obj = {f"object.{a}": rng.normal(size=(len(c), 32)).astype(np.float32) for a, c in AXIS_CLASSES.items()}
+    save_file({**text, **obj}, str(tmp_path / "a.safetensors"))  # as train-rep writes them
+    anchors = read_anchors(tmp_path / "a.safetensors")
     classes, vecs = anchors["material"]
-    assert classes == ["plastic", "metal", "glass"] and vecs.shape == (3, 32)
-    np.testing.assert_allclose(vecs, expect, rtol=1e-5, atol=1e-6)
-    # without the run's model configuration the anchors stay in the text space
-    assert read_anchors(tmp_path / "a.safetensors")["fill"][1].shape == (3, 384)
+    assert list(anchors) == list(AXES) and classes == ["plastic", "metal", "glass"] and vecs.shape == (3, 32)
+    np.testing.assert_array_equal(vecs, obj["object.material"])  # what the run stored, not recomputed
+    assert not text_space_only(tmp_path / "a.safetensors")
+    # text-space anchors alone (a run from before train-rep stored object.<axis>) are not mapped
+    save_file(text, str(tmp_path / "t.safetensors"))
+    assert read_anchors(tmp_path / "t.safetensors") == {} and text_space_only(tmp_path / "t.safetensors")
     save_file({"rigidity/rigid": np.ones((2, 8), np.float32), "rigidity/deformable": np.zeros(8, np.float32)},
               str(tmp_path / "b.safetensors"))
     b = read_anchors(tmp_path / "b.safetensors")
@@ -82,6 +79,8 @@ def test_anchor_layouts(tmp_path: Path) -> None:
 
     with pytest.raises(ConfigError, match="c.safetensors: not a safetensors file"):
         read_anchors(tmp_path / "c.safetensors")
+    with pytest.raises(ConfigError, match="c.safetensors: not a safetensors file"):
+        text_space_only(tmp_path / "c.safetensors")
 
 
 def test_few_points_fall_back_to_pca_and_mismatched_anchors_are_noted(tmp_path: Path) -> None:
