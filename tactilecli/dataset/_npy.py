@@ -32,7 +32,7 @@ class NpyAppender:
 
     def _header(self, rows: int) -> bytes:
         shape = (rows, *self.tail)
-        text = "{'descr': %r, 'fortran_order': False, 'shape': %r, }" % (self.dtype.str, shape)
+        text = f"{{'descr': {self.dtype.str!r}, 'fortran_order': False, 'shape': {shape!r}, }}"
         room = _HEADER_TOTAL - len(_MAGIC) - 2 - 1
         if len(text) > room:
             raise ValueError(f"npy header for shape {shape} does not fit in {_HEADER_TOTAL} bytes")

@@ -9,7 +9,6 @@ as a dict), ``seed`` and ``placement``, so a franky-sim capture can add the worl
 
 from __future__ import annotations
 
-import importlib
 import json
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -19,7 +18,7 @@ from typing import Any
 import yaml
 
 from tactilecli.drivers.base import Microphone, Robot
-from tactilecli.errors import ConfigError, DriverError
+from tactilecli.errors import ConfigError
 from tactilecli.world.catalogue import Placement
 from tactilecli.world.objects import ObjectSpec
 
@@ -63,17 +62,15 @@ def _sim(req: DriverRequest) -> tuple[Robot, Microphone]:
 def _franky(req: DriverRequest) -> tuple[Robot, Microphone]:
     if not req.robot_host:
         raise ConfigError("--driver franky needs --robot HOST (the robot's address, e.g. 172.16.0.2)")
-    try:
-        module = importlib.import_module("tactilecli.drivers.franky")
-    except ModuleNotFoundError as exc:
-        raise DriverError(f"--driver franky: cannot import tactilecli.drivers.franky ({exc})") from exc
+    from tactilecli.drivers.franky import make_franky_driver
+
     config = dict(req.config)
     if req.obj is not None:
         config.setdefault("object", req.obj.to_dict())
     config.setdefault("seed", req.seed)
     if req.placement is not None:
         config.setdefault("placement", req.placement.to_dict())
-    return module.make_franky_driver(req.robot_host, req.mic or "default", config)  # type: ignore[no-any-return]
+    return make_franky_driver(req.robot_host, req.mic or "default", config)
 
 
 DRIVERS: dict[str, Callable[[DriverRequest], tuple[Robot, Microphone]]] = {"sim": _sim, "franky": _franky}

@@ -15,7 +15,6 @@ hard kill leaves none, which is how ``inspect`` and ``ingest`` tell an unfinishe
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -214,10 +213,5 @@ def _end_record(writer: RecordingWriter, status: str, done: int, total: int, cur
     except (RecordingError, OSError):
         if strict:
             raise
-
-
-def schedule_metadata(sched: Schedule) -> dict[str, Any]:
-    """The schedule as a JSON value (for reports)."""
-    return json.loads(sched.to_json())
 
 

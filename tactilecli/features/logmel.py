@@ -280,7 +280,7 @@ class LogMel:
         power = torch.square(used, out=b["power"])
         if cfg.power == 2.0:
             parts = []
-            for i, (m0, m1, b0, b1, fb_g) in enumerate(self._groups):
+            for i, (_m0, _m1, b0, b1, fb_g) in enumerate(self._groups):
                 part = b[f"mel{i}"]
                 if b1 > b0:
                     torch.matmul(power[:, :, b0:b1], fb_g, out=part)

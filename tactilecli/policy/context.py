@@ -158,11 +158,9 @@ class RepRun:
         """
         import pandas as pd
 
-        try:
-            from tactilecli.dataset import ingest
-            from tactilecli.evaluate import decode, embed
-        except ImportError as exc:
-            raise ModelError(f"--rep {self.path}: the representation pipeline is not available ({exc})") from exc
+        from tactilecli.dataset import ingest
+        from tactilecli.evaluate import decode, embed
+
         with tempfile.TemporaryDirectory(prefix="tactilecli-ctx-") as tmp:
             ds = Path(tmp) / "dataset"
             ingest([recording], ds, split="eval")

@@ -101,13 +101,8 @@ def _save_strip(frames: np.ndarray, path: Path) -> None:
 
 
 def _default_env_factory() -> EnvFactory:
-    try:
-        from tactilecli.scenes import make_env
-    except ImportError:
-        try:  # the package may not re-export it
-            from tactilecli.scenes.env import make_env
-        except ImportError as exc:
-            raise ModelError(f"evaluate-policy needs the task scenes (tactilecli.scenes.make_env): {exc}") from exc
+    from tactilecli.scenes.env import make_env
+
     return make_env
 
 

@@ -109,7 +109,7 @@ def read_mcap_metadata(path: str | Path) -> dict[str, dict[str, str]]:
                     break
                 pos = 0
 
-                def text() -> str:
+                def text(body: bytes = body) -> str:  # this record's body, bound now
                     nonlocal pos
                     (n,) = struct.unpack_from("<I", body, pos)
                     pos += 4

@@ -52,14 +52,6 @@ def rot_side_dir(direction: np.ndarray, pitch: float = 0.3) -> np.ndarray:
     return rot_side(float(np.arctan2(d[1], d[0])), pitch)
 
 
-def side_pick_direction(xy: np.ndarray) -> np.ndarray:
-    """Approach direction of a side pick at ``xy``: tangential, the hand coming from the outside
-    of the table (a radial approach would put the wrist over the robot's own base)."""
-    phi = float(np.arctan2(xy[1], xy[0]))
-    tangent = np.array([-np.sin(phi), np.cos(phi)])
-    return -tangent if xy[1] >= 0 else tangent
-
-
 def rot_about_z(rot: np.ndarray, angle: float) -> np.ndarray:
     c, s = np.cos(angle), np.sin(angle)
     return rot @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
@@ -274,9 +266,7 @@ class Expert:
         """Open, approach, close on object ``i`` with a ``top`` or ``side`` grasp, lift."""
         cfg, spec = self.cfg, self.sim.specs[i]
         pos, _ = self.sim.object_pose(i)
-        phi = float(np.arctan2(pos[1], pos[0]))
         width = 2 * spec.radius_m
-        top_z = pos[2] + spec.height_m / 2
         yield from self.grip(min(MAX_WIDTH, width + cfg.open_margin_m), 2)
         grasp_p, rot, q_pre = self.pregrasp(i, grasp)
         if grasp == "top":

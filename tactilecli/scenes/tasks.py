@@ -26,6 +26,9 @@ from tactilecli.scenes._spec import SceneObjectSpec, scene_spec
 from tactilecli.scenes.build import BOX_SIZE
 from tactilecli.scenes.layout import SPAWN, region_of
 from tactilecli.scenes.sim import SceneSim
+from tactilecli.world import catalogue
+from tactilecli.world import objects as world_objects
+from tactilecli.world.objects import ObjectSpec
 
 __all__ = [
     "OBJECT_SETS",
@@ -117,27 +120,17 @@ _POUR_SEEN = ("tin-02", "tub-04")
 _POUR_UNSEEN_NEW = ("tub-12",)
 
 
-def _world() -> tuple[object, object, object]:
-    try:
-        from tactilecli.world import catalogue, objects
-    except ImportError as exc:  # pragma: no cover - the world ships with the package
-        raise ConfigError(f"the synthetic world (tactilecli.world.catalogue) is not importable: {exc}") from exc
-    return catalogue, objects, catalogue.CATALOGUE_SEED
-
-
 def _catalogue_configs(cid: str) -> tuple[tuple[str, str], ...]:
-    catalogue, _, _ = _world()
     out = []
-    for name in catalogue.default_objects():  # type: ignore[attr-defined]
+    for name in catalogue.default_objects():
         if name.startswith(cid + ":"):
             content, fill = name.split(":", 1)[1].split("-")
             out.append((content, fill))
     return tuple(sorted(set(out)))
 
 
-def _filled(container: object, content: str, fill: str) -> object:
-    _, objects, seed = _world()
-    return objects.fill_container(container, content, fill, seed=seed)  # type: ignore[attr-defined]
+def _filled(container: ObjectSpec, content: str, fill: str) -> ObjectSpec:
+    return world_objects.fill_container(container, content, fill, seed=catalogue.CATALOGUE_SEED)
 
 
 def _as_scene(obj: object, visual_key: str, shape: str = "cylinder") -> SceneObjectSpec:
@@ -151,8 +144,8 @@ def object_pool(task: str, objects: str) -> tuple[SceneObjectSpec, ...]:
     """Every (container, contents) the task draws from for ``objects`` = ``seen`` | ``unseen``."""
     task_spec(task)
     _check_objects(objects)
-    catalogue, world_objects, seed = _world()
-    containers = catalogue.containers()  # type: ignore[attr-defined]
+    seed = catalogue.CATALOGUE_SEED
+    containers = catalogue.containers()
     out: list[SceneObjectSpec] = []
     if task == "rearrange":
         if objects == "seen":
@@ -169,7 +162,7 @@ def object_pool(task: str, objects: str) -> tuple[SceneObjectSpec, ...]:
     elif task == "rearrange-coffee":
         table = _COFFEE_SEEN if objects == "seen" else _COFFEE_UNSEEN
         for cid, (material, rigidity) in _COFFEE.items():
-            shell = world_objects.make_container(cid, material, rigidity, seed=seed,  # type: ignore[attr-defined]
+            shell = world_objects.make_container(cid, material, rigidity, seed=seed,
                                                  radius_m=0.036, height_m=0.14)
             out += [_as_scene(_filled(shell, c, f), "coffee") for c, f in table[cid]]
     elif task == "pour":
@@ -185,10 +178,10 @@ def object_pool(task: str, objects: str) -> tuple[SceneObjectSpec, ...]:
         hx, hy, hz = BOX_SIZE
         for k in range(2 if objects == "seen" else 1):
             bid = f"box-{k + 1:02d}" if objects == "seen" else "box-11"
-            shell = world_objects.make_container(bid, "plastic", "rigid", seed=seed,  # type: ignore[attr-defined]
+            shell = world_objects.make_container(bid, "plastic", "rigid", seed=seed,
                                                  radius_m=round(min(hx, hy), 4), height_m=round(2 * hz, 4))
             for c, f in (("empty", "empty"), ("solid", "full")):
-                filled = world_objects.fill_container(shell, c, f, substance=None if c == "empty" else "stone",  # type: ignore[attr-defined]
+                filled = world_objects.fill_container(shell, c, f, substance=None if c == "empty" else "stone",
                                                       seed=seed)
                 out.append(_as_scene(filled, bid, shape="box"))
     too_wide = [o.object_id for o in out if o.shape == "cylinder" and 2 * o.radius_m > MAX_GRASP_DIAMETER_M]
@@ -337,7 +330,7 @@ def _rearrange_object(task: str, sim: SceneSim, i: int, initial_xyz: np.ndarray)
             "reason": reason}
 
 
-def _pour_object(sim: SceneSim, i: int, initial_xyz: np.ndarray) -> dict[str, object]:
+def _pour_object(sim: SceneSim, i: int) -> dict[str, object]:
     spec = sim.specs[i]
     expected = expected_strategy("pour", spec)
     events = _events_for(sim, i)
@@ -417,7 +410,7 @@ def check_episode(task: str, sim: SceneSim, initial: Sequence[np.ndarray]) -> Ep
         if task in ("rearrange", "rearrange-coffee"):
             per.append(_rearrange_object(task, sim, i, initial[i]))
         elif task == "pour":
-            per.append(_pour_object(sim, i, initial[i]))
+            per.append(_pour_object(sim, i))
         else:
             per.append(_box_object(sim, i, initial[i]))
     return EpisodeResult(decision_success=all(bool(p["decision"]) for p in per),

@@ -190,7 +190,6 @@ def test_ep_quota_takes_k_over_6_per_ep_in_ep_order() -> None:
     batch = _batch(b=2, t=24)
     with torch.no_grad():
         out = model(batch)
-    t = batch["window_valid"].shape[1]
     ep_of = batch["ep"].repeat(1, 2)
     for i in range(2):
         eps = ep_of[i, out.idx[i]]
