@@ -56,7 +56,7 @@ class DemoResult:
 
 def _call(module: str, name: str) -> Callable[..., Any]:
     try:
-        return getattr(importlib.import_module(module), name)  # type: ignore[no-any-return]
+        return getattr(importlib.import_module(module), name)
     except (ImportError, AttributeError) as exc:
         raise ConfigError(f"demo: needs {module}.{name}, which this installation lacks ({exc})") from exc
 

@@ -114,6 +114,16 @@ def test_nothing_outside_the_cli_imports_it() -> None:
     assert not hits, "\n".join(hits)
 
 
+def test_the_report_never_imports_a_model() -> None:
+    """The report reads what the stages wrote (JSON, Parquet, the run's stored anchors) and never
+    recomputes a model, so it imports none of the rooms that hold or run one."""
+    model_rooms = {"text", "models", "train", "evaluate", "policy"}
+    hits = [f"{p.relative_to(ROOT)}:{line}: {target}" for p in sorted((PACKAGE / "report").rglob("*.py"))
+            for line, target in imports(p.read_text(encoding="utf-8"), module_name(p), is_package=p.name == "__init__.py")
+            if room(target) in model_rooms]
+    assert not hits, "\n".join(hits)
+
+
 def test_the_scan_sees_every_kind_of_import() -> None:
     source = '''
 """Docstring naming tactilecli.cli._common.LazyBar is not an import."""
