@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from tactilecli.dataset.demos import load_demo_arrays
 from tactilecli.errors import DatasetError
 from tactilecli.labels import AXES
 
@@ -25,7 +26,6 @@ SEGMENT_COLUMNS: tuple[str, ...] = (
     "segment_id", "episode_id", "task", "strategy", "object_id", *AXES,
     "object_x", "object_y", "object_z", "n_steps", "first_step",
 )
-ARRAYS: tuple[str, ...] = ("qpos", "action", "ext", "wrist", "mel")
 
 
 @dataclass
@@ -97,15 +97,8 @@ def open_demos(path: str | Path) -> DemoSet:
         raise DatasetError(f"{seg_path}: missing columns {missing}: expected {list(SEGMENT_COLUMNS)}")
     if segments.empty:
         raise DatasetError(f"{seg_path}: no segments: expected at least one demonstration")
-    arrays: dict[str, np.ndarray] = {}
-    for name in ARRAYS:
-        p = root / f"{name}.npy"
-        try:
-            arrays[name] = np.load(p, mmap_mode="r")
-        except FileNotFoundError:
-            raise DatasetError(f"{p}: missing: expected array {name}") from None
-        except ValueError as exc:
-            raise DatasetError(f"{p}: not a readable .npy array ({exc})") from exc
+    arrays = load_demo_arrays(root)  # the one reader of the arrays (ingest-demos' layout, memory-mapped)
+    target = arrays.pop("target", None)
     n = arrays["qpos"].shape[0]
     expect = {"qpos": (n, 8), "action": (n, 8)}
     for name, shape in expect.items():
@@ -125,9 +118,7 @@ def open_demos(path: str | Path) -> DemoSet:
         bad = segments.loc[(ends > n) | (segments["n_steps"] <= 0), "segment_id"].tolist()[:3]
         raise DatasetError(f"{seg_path}: segments {bad} point outside the {n} steps of the arrays")
     segments = segments.reset_index(drop=True)
-    target = None
-    if (root / "target.npy").is_file():
-        target = np.load(root / "target.npy", mmap_mode="r")
+    if target is not None:
         if target.shape != (n, 3):
             raise DatasetError(f"{root / 'target.npy'}: shape {target.shape}: expected ({n}, 3)")
     return DemoSet(path=root, manifest=manifest, segments=segments, target=target, **arrays)

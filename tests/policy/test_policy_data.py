@@ -103,3 +103,25 @@ def test_bad_array_shapes(tmp_path: Path, demoset: Path) -> None:
     np.save(d2 / "wrist.npy", np.zeros((n, 48, 48, 3), np.uint8))
     with pytest.raises(DatasetError, match="mel.npy: missing"):
         open_demos(d2)
+
+
+def test_arrays_come_from_the_one_loader(tmp_path: Path, demoset: Path) -> None:
+    """open_demos maps its arrays through dataset.demos.load_demo_arrays: the same bytes as the
+    .npy files (as the ingest-demos reader and the LeRobot export see them), target included."""
+    from tactilecli.dataset.demos import load_demo_arrays
+
+    d = _copy(demoset, tmp_path)
+    n = np.load(d / "qpos.npy", mmap_mode="r").shape[0]
+    np.save(d / "target.npy", np.random.default_rng(0).uniform(0, 1, (n, 3)).astype(np.float32))
+    demos, loaded = open_demos(d), load_demo_arrays(d)
+    for name in ("qpos", "action", "ext", "wrist", "mel", "target"):
+        ours, theirs = getattr(demos, name), loaded[name]
+        assert isinstance(ours, np.memmap) and not ours.flags.writeable
+        assert ours.dtype == theirs.dtype and ours.shape == theirs.shape
+        assert ours.tobytes() == theirs.tobytes() == np.load(d / f"{name}.npy").tobytes()
+    np.save(d / "target.npy", np.zeros((n, 2), np.float32))
+    with pytest.raises(DatasetError, match=r"target.npy: shape \(\d+, 2\): expected"):
+        open_demos(d)
+    (d / "ext.npy").write_bytes(b"not an array")
+    with pytest.raises(DatasetError, match="ext.npy: not a readable .npy array"):
+        open_demos(d)
