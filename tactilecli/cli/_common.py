@@ -25,8 +25,9 @@ import json
 import signal
 import sys
 import threading
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from contextlib import ExitStack, contextmanager
+from enum import Enum
 from typing import Any, TypeVar
 
 import typer
@@ -36,7 +37,8 @@ from rich.markup import escape
 from tactilecli.errors import TactileError, Terminated
 from tactilecli.jsonio import to_jsonable
 
-__all__ = ["STATE", "LazyBar", "cli_command", "console", "emit_json", "lazy_progress", "progress_bar"]
+__all__ = ["STATE", "LazyBar", "choice_enum", "cli_command", "console", "emit_json", "lazy_progress",
+           "progress_bar"]
 
 #: Human-facing output: always stderr, so stdout stays clean for ``--json``.
 console = Console(stderr=True, highlight=False, emoji=False)
@@ -97,6 +99,13 @@ def cli_command(fn: F) -> F:
                 signal.signal(signal.SIGTERM, previous_term)
 
     return wrapper  # type: ignore[return-value]
+
+
+def choice_enum(name: str, values: Iterable[str]) -> type[Enum]:
+    """A registry's names (``PRESETS``) as a ``str`` Enum for an option: ``--help`` shows
+    ``<a|b|c>`` and a wrong value is the usage error line ``--preset 'x': expected one of a, b, c``.
+    A ``-`` in a name is ``_`` in the member's name (``Preset.lerobot_size.value == "lerobot-size"``)."""
+    return Enum(name, {v.replace("-", "_"): v for v in values}, type=str)  # type: ignore[return-value]
 
 
 def emit_json(doc: Any) -> None:

@@ -9,7 +9,7 @@ from typing import Annotated, Any
 
 import typer
 
-from tactilecli.cli._common import LazyBar, cli_command, console, emit_json, progress_bar
+from tactilecli.cli._common import LazyBar, choice_enum, cli_command, console, emit_json, progress_bar
 from tactilecli.errors import ConfigError
 from tactilecli.policy.act.configuration import PRESETS, ContextKind
 from tactilecli.seeds import parse_seeds
@@ -23,7 +23,7 @@ class ObjectSplit(str, Enum):
 
 
 #: The policy presets as a choice, so that a wrong one is a usage error listing them.
-Preset = Enum("Preset", {name.replace("-", "_"): name for name in PRESETS}, type=str)  # type: ignore[misc]
+Preset: Any = choice_enum("Preset", PRESETS)
 
 #: The task scenes (tactilecli.scenes.tasks.TASKS, written out: that module loads the simulator).
 TASK_HELP = "Task scene: rearrange | rearrange-coffee | pour | open-box."
@@ -86,7 +86,7 @@ def train_policy_cmd(
     context: Annotated[ContextKind, typer.Option("--context", help="Object context the policy is conditioned on.")],
     out: Annotated[Path, typer.Option("--out", "-o", help="Run folder to create (or resume).")],
     rep: Annotated[Path | None, typer.Option("--rep", help="Representation run (train-rep) that gives the context.")] = None,
-    preset: Annotated[Preset, typer.Option("--preset", help=PRESET_HELP)] = Preset("cpu"),  # type: ignore[valid-type]
+    preset: Annotated[Preset, typer.Option("--preset", help=PRESET_HELP)] = Preset.cpu,
     epochs: Annotated[int | None, typer.Option("--epochs", min=1, help="Override the preset's epochs.")] = None,
     batch_size: Annotated[int | None, typer.Option("--batch-size", min=1, help="Override the batch size (32).")] = None,
     vibro: Annotated[bool | None, typer.Option("--vibro/--no-vibro", help="Use the online vibrotactile token (vision + tactile; default: the preset's, off for --obs state).")] = None,
@@ -100,7 +100,7 @@ def train_policy_cmd(
     """Train the context-aware ACT policy on demonstrations."""
     from tactilecli.policy import train_policy
 
-    preset = preset.value  # type: ignore[attr-defined]
+    preset = preset.value
     with ExitStack() as stack:  # the bar opens at the first step, with the run's total steps
         metrics = train_policy(dataset, out, context=context, rep=rep, preset=preset, seed=seed, obs=obs,
                                overrides=_train_overrides(epochs, batch_size, vibro, bf16, sets), resume=resume,
@@ -159,7 +159,7 @@ def policy_experiment_cmd(
     out: Annotated[Path, typer.Option("--out", "-o", help="Experiment folder (experiment.json, table.md, runs/).")],
     rep: Annotated[Path | None, typer.Option("--rep", help="Representation run for tactile/text contexts.")] = None,
     ce_rep: Annotated[Path | None, typer.Option("--ce-rep", help="CE-baseline run: adds the one-hot configuration.")] = None,
-    preset: Annotated[Preset, typer.Option("--preset", help=PRESET_HELP)] = Preset("cpu"),  # type: ignore[valid-type]
+    preset: Annotated[Preset, typer.Option("--preset", help=PRESET_HELP)] = Preset.cpu,
     episodes: Annotated[int, typer.Option("--episodes", min=1, help="Evaluation episodes per run and object set.")] = 30,
     epochs: Annotated[int | None, typer.Option("--epochs", min=1, help="Override the preset's epochs.")] = None,
     variants: Annotated[str | None, typer.Option("--variants", help="Comma-separated subset of the configurations.")] = None,

@@ -9,16 +9,15 @@ from typing import Annotated, Any
 from rich.markup import escape
 import typer
 
-from tactilecli.cli._common import cli_command, console, emit_json, lazy_progress, progress_bar
+from tactilecli.cli._common import choice_enum, cli_command, console, emit_json, lazy_progress, progress_bar
 from tactilecli.errors import ConfigError
+from tactilecli.train.config import PRESETS
 
 __all__ = ["register"]
 
 
-class Preset(str, Enum):
-    cpu = "cpu"
-    paper = "paper"
-    tiny = "tiny"
+#: The training presets (tactilecli.train.config.PRESETS) as a choice, as train-policy's.
+Preset: Any = choice_enum("Preset", PRESETS)
 
 
 PRESET_HELP = ("cpu: the small benchmark on a CPU; paper: the paper's model (GPU); tiny: a smoke test that "

@@ -19,6 +19,7 @@ from typer.testing import CliRunner
 
 from tactilecli.cli.main import app
 from tactilecli.policy.act.configuration import PRESETS as POLICY_PRESETS
+from tactilecli.train.config import PRESETS as REP_PRESETS
 from tests.train.synth import make_dataset
 
 TACTILECLI = Path(sys.executable).with_name("tactilecli")
@@ -53,7 +54,7 @@ def _all_commands() -> list[tuple[list[str], object]]:
 
 @pytest.mark.parametrize("args, expected", [
     (["evaluate", "r", "d", "--split", "test"], "error: --split 'test': expected one of seen, unseen, train"),
-    (["train-rep", "d", "-o", "r", "--preset", "tniy"], "error: --preset 'tniy': expected one of cpu, paper, tiny"),
+    (["train-rep", "d", "-o", "r", "--preset", "tniy"], "error: --preset 'tniy': expected one of " + ", ".join(REP_PRESETS)),
     (["train-rep", "d", "-o", "r", "--epochs", "0"], "error: --epochs '0': expected an integer >= 1"),
     (["capture", "--out", "{tmp}"], "error: --out '{tmp}': file '{tmp}' is a directory"),
     (["train-policy", "d", "--context", "none", "-o", "r", "--preset", "huge"],
