@@ -50,7 +50,7 @@ class NpyAppender:
         a = np.ascontiguousarray(rows, dtype=self.dtype)
         if tuple(a.shape[1:]) != self.tail:
             raise ValueError(f"rows of shape {a.shape[1:]} appended to an array of rows {self.tail}")
-        self._f.write(a.tobytes() if a.size < (1 << 24) else memoryview(a).cast("B"))
+        self._f.write(a.tobytes() if a.size < (1 << 24) else a.data.cast("B"))
         self.rows += a.shape[0]
 
     def append_file(self, path: str | Path, *, block_rows: int = 256) -> int:

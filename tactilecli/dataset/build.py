@@ -214,7 +214,7 @@ def ingest(
     origins: dict[str, int] = {}
     for _name, origin in splits:
         origins[origin] = origins.get(origin, 0) + 1
-    extra = {"split_origins": origins, "skipped": skipped, "notes": notes}
+    extra: dict[str, Any] = {"split_origins": origins, "skipped": skipped, "notes": notes}
     opts_doc = _options_doc(options, topic_map)
     if not force:
         manifest = _up_to_date(out, sources, opts_doc)
@@ -375,9 +375,10 @@ class _Assembler:
         for name, state in r["moments"].items():
             m = Moments.from_state(state)
             for bucket in ([self.moments_all, self.moments_train] if src["split"] == "train" else [self.moments_all]):
-                if bucket[name] is None:
-                    bucket[name] = Moments(m.channels)
-                bucket[name].merge(m)
+                merged = bucket[name]
+                if merged is None:
+                    merged = bucket[name] = Moments(m.channels)
+                merged.merge(m)
         self.warnings.extend(r["warnings"])
         for stream, counts in r["streams"].items():
             acc = self.streams.setdefault(stream, {})
@@ -402,7 +403,7 @@ class _Assembler:
                 scalar=(name == "mel"))
             for name in ("mel", "wrench", "velocity")
         }
-        stats["count"] = {name: (bucket[name].count if bucket[name] else 0) for name in bucket}
+        stats["count"] = {name: (m.count if m else 0) for name, m in bucket.items()}
         stats["split"] = "train" if has_train else None
         split_counts: dict[str, int] = {}
         for s in self.sources:

@@ -181,7 +181,8 @@ class LogMel:
             try:
                 fb = librosa.filters.mel(
                     sr=cfg.sample_rate, n_fft=cfg.n_fft, n_mels=cfg.n_mels, fmin=cfg.fmin, fmax=cfg.fmax,
-                    htk=cfg.htk, norm=cfg.mel_norm, dtype=np.float32,
+                    # librosa checks mel_norm itself; its stubs type norm as Literal["slaney"] | float
+                    htk=cfg.htk, norm=cfg.mel_norm, dtype=np.float32,  # type: ignore[arg-type]
                 )
                 win = librosa.filters.get_window(cfg.window, cfg.n_fft, fftbins=True)
             except Exception as exc:  # librosa raises ParameterError/ValueError for bad windows or norms
@@ -220,7 +221,7 @@ class LogMel:
         # machine; torch runs with ``threads`` threads during a call (None: leave torch's setting).
         # Parallelism comes from processing files in several processes (ingest --jobs).
         self._threads = threads
-        self._buffers: dict[tuple[int, int], dict[str, torch.Tensor]] = {}
+        self._buffers: dict[tuple[Any, ...], dict[str, Any]] = {}  # tensors, or arrays for the compiled path
 
     @property
     def n_mels(self) -> int:
@@ -355,11 +356,11 @@ class LogMel:
         # row) stay in L2 between the three passes (measured: 0.5 MB blocks 2.2x faster than 2 MB).
         step = max(1, min(self._block_bytes, _COMPILED_BLOCK_BYTES) // (nf * cfg.n_fft * 4))
         key = ("compiled", min(step, rows_total), n)
-        buf = self._buffers.get(key)  # type: ignore[call-overload]
+        buf = self._buffers.get(key)
         if buf is None:
             if len(self._buffers) > 4:
                 self._buffers.clear()
-            buf = self._buffers[key] = {  # type: ignore[index]
+            buf = self._buffers[key] = {
                 "frames": np.empty((min(step, rows_total), nf, cfg.n_fft), dtype=np.float32),
                 "p": np.empty((self._hi - self._lo, 16), dtype=np.float32),
             }

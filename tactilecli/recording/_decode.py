@@ -107,7 +107,7 @@ def iter_payloads(msgs: Messages) -> Iterator[tuple[int, memoryview]]:
     """(log_time, CDR payload) per message, in record order."""
     u64 = struct.Struct("<Q").unpack_from
     for buf, offs in msgs.parts:
-        mv = memoryview(buf)
+        mv = buf.data
         for o in offs.tolist():
             length = u64(mv, o + MSG.LENGTH)[0]
             t = u64(mv, o + MSG.LOG_TIME)[0]
@@ -151,13 +151,14 @@ def decode_vector6(
         if rec_len == start + 48:
             vals = g.col(start, 48).view("<f8").reshape(-1, 6).astype(np.float64)
             return _head_stamps(head), vals
-    stamps, vals = [], []
+    stamp_rows: list[int] = []
+    val_rows: list[tuple[float, ...]] = []
     for t, msg in generic.messages(cid):
         outer = getattr(msg, fields[0])
         a, b = getattr(outer, fields[1][0]), getattr(outer, fields[1][1])
-        vals.append((a.x, a.y, a.z, b.x, b.y, b.z))
-        stamps.append(_header_stamp(msg, t))
-    return np.asarray(stamps, dtype=np.int64), np.asarray(vals, dtype=np.float64).reshape(-1, 6)
+        val_rows.append((a.x, a.y, a.z, b.x, b.y, b.z))
+        stamp_rows.append(_header_stamp(msg, t))
+    return np.asarray(stamp_rows, dtype=np.int64), np.asarray(val_rows, dtype=np.float64).reshape(-1, 6)
 
 
 def _single(msgs: Messages) -> tuple[Any, np.ndarray, np.ndarray, int, int] | None:
@@ -415,7 +416,7 @@ def _compact(buf: np.ndarray, starts: np.ndarray, lengths: np.ndarray) -> np.nda
     """Move the byte runs ``buf[s:s+n]`` (increasing s, non-overlapping, each preceded by at
     least 8 bytes of its record) to be contiguous; return the view. Each write lands at or
     before its source, so nothing is overwritten before it is moved."""
-    mv = memoryview(buf)
+    mv = buf.data
     if not starts.shape[0]:
         return buf[:0]
     # Start 8-byte aligned (the bytes just before the first run are its record's header).
@@ -448,7 +449,9 @@ def decode_joint_state(
             return _joint_fast(g, *fixed)
         except _Layout:
             pass
-    stamps, names, cols = [], None, ([], [], [])
+    stamps: list[int] = []
+    names: tuple[str, ...] | None = None
+    cols: tuple[list[np.ndarray], list[np.ndarray], list[np.ndarray]] = ([], [], [])
     for t, msg in generic.messages(cid):
         stamps.append(_header_stamp(msg, t))
         if names is None:

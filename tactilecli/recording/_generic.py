@@ -68,7 +68,7 @@ def _convert(store: Any, desc: Any, value: Any, where: str) -> Any:
         return build_message(store, payload, value, where=where)
     inner = payload[0]
     if int(inner[0]) == _BASE and inner[1][0] in _NUMPY_DTYPES:
-        arr = np.asarray(value, dtype=_NUMPY_DTYPES[inner[1][0]]).reshape(-1)
+        arr: np.ndarray = np.asarray(value, dtype=_NUMPY_DTYPES[inner[1][0]]).reshape(-1)
         if node == _ARRAY and arr.shape[0] != payload[1]:
             raise RecordingError(f"message field {where}: expected {payload[1]} values, got {arr.shape[0]}")
         return arr

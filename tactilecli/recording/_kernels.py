@@ -11,17 +11,17 @@ jit = njit(nogil=True, cache=True, boundscheck=False)
 
 
 @jit
-def u16(b: Any, p: int) -> int:
+def u16(b: Any, p: int) -> np.int64:
     return np.int64(b[p]) | (np.int64(b[p + 1]) << 8)
 
 
 @jit
-def u32(b: Any, p: int) -> int:
+def u32(b: Any, p: int) -> np.int64:
     return np.int64(b[p]) | (np.int64(b[p + 1]) << 8) | (np.int64(b[p + 2]) << 16) | (np.int64(b[p + 3]) << 24)
 
 
 @jit
-def u64(b: Any, p: int) -> int:
+def u64(b: Any, p: int) -> np.int64:
     """A record length; anything at or above 2**62 comes back as 2**62 (larger than any file)."""
     if b[p + 7] >= 0x40:
         return np.int64(1) << 62
@@ -32,7 +32,7 @@ def u64(b: Any, p: int) -> int:
 
 
 @jit
-def i32(b: Any, p: int) -> int:
+def i32(b: Any, p: int) -> np.int64:
     v = u32(b, p)
     return v - (np.int64(1) << 32) if v >= (np.int64(1) << 31) else v
 
@@ -159,7 +159,7 @@ def check_index(data: Any, index: Any, bases: Any, first: Any, offs: Any, cids: 
 
 
 @jit
-def fixed_head(buf: Any, offs: Any) -> tuple[int, int]:
+def fixed_head(buf: Any, offs: Any) -> tuple[np.int64 | int, np.int64 | int]:
     """(record length incl. the 9-byte head, frame_id length) of the first record, (-1, -1) if
     it is not a CDR_LE header record inside ``buf``. The other records are checked by the
     decoders below against these (the numpy ``_Gather.fixed`` test)."""
@@ -183,7 +183,7 @@ def _same_head(buf: Any, o: int, rec_len: int, strlen: int) -> bool:
 
 
 @jit
-def _stamp(buf: Any, o: int) -> int:
+def _stamp(buf: Any, o: int) -> np.int64:
     return i32(buf, o + 35) * np.int64(1_000_000_000) + u32(buf, o + 39)
 
 
@@ -237,7 +237,7 @@ def joints(buf: Any, offs: Any, rec_len: int, strlen: int, template: Any, lo: in
 
 
 @jit
-def audio(buf: Any, offs: Any, strlen: int, len_at: int, lengths: Any, stamps: Any) -> int:
+def audio(buf: Any, offs: Any, strlen: int, len_at: int, lengths: Any, stamps: Any) -> np.int64 | int:
     """Check every AudioDataStamped record against the first's layout; write data lengths and
     stamps. Returns the total data bytes, or -1 where the numpy path must decide."""
     size = buf.shape[0]

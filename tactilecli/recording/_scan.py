@@ -96,7 +96,7 @@ class _Cursor:
 
     __slots__ = ("data", "pos", "end", "where")
 
-    def __init__(self, data: bytes | memoryview, pos: int, end: int, where: str) -> None:
+    def __init__(self, data: bytes | bytearray | memoryview, pos: int, end: int, where: str) -> None:
         self.data, self.pos, self.end, self.where = data, pos, end, where
 
     def need(self, n: int) -> None:
@@ -252,7 +252,7 @@ class _Walker:
     def _inflate_all(self, refs: list[_ChunkRef], placed: list[tuple[Any, int]],
                      big: np.ndarray) -> list[CorruptRecordingError | None]:
         """Decompress and CRC-check every chunk (in threads for big files); one error or None each."""
-        mv = memoryview(big)
+        mv = big.data  # a memoryview of the array (typeshed's 3.11 Buffer has no ndarray)
         data = memoryview(self.data)
         src_addr = _address(self.data)
         big_addr = big.ctypes.data

@@ -181,8 +181,8 @@ def inspect_recording(path: str | Path) -> dict[str, Any]:
         with AnyReader([path]) as reader:
             times: dict[str, list[int]] = {c.topic: [] for c in reader.connections}
             types = {c.topic: c.msgtype for c in reader.connections}
-            for conn, t, _raw in reader.messages():
-                times[conn.topic].append(int(t))
+            for conn, t_ns, _raw in reader.messages():
+                times[conn.topic].append(int(t_ns))
     except RecordingError:
         raise
     except Exception as exc:  # rosbags ReaderError and friends on damaged bags

@@ -237,7 +237,7 @@ class _McapSource:
             return self._done.pop(key)
         pending = self._pending.pop(key, None)
         if pending is not None:
-            return pending.result()  # type: ignore[no-any-return]  # a Future of _fast's result
+            return pending.result()
         if role == "audio":  # compacts in place: no prefetched decode may still be reading
             for fut in self._pending.values():
                 fut.exception()

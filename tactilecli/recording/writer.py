@@ -24,7 +24,7 @@ import signal
 import struct
 import threading
 import zlib
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from types import TracebackType
@@ -87,9 +87,10 @@ def _signals_held() -> Iterator[None]:
         for s, h in saved.items():
             signal.signal(s, h if h is not None else signal.SIG_DFL)
         if held:
-            s, h = held[0], saved[held[0]]
-            if callable(h):
-                h(s, None)
+            first = held[0]
+            handler = saved[signal.Signals(first)]
+            if callable(handler):
+                handler(first, None)
             elif h in (signal.SIG_DFL, None):
                 signal.raise_signal(s)
 
@@ -125,7 +126,7 @@ class RecordingWriter:
         if compression == "zstd":
             import zstandard
 
-            self._compress = zstandard.ZstdCompressor(level=zstd_level).compress
+            self._compress: Callable[[bytes], bytes] = zstandard.ZstdCompressor(level=zstd_level).compress
         elif compression == "lz4":
             import lz4.frame
 
