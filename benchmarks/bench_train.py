@@ -85,9 +85,9 @@ def main() -> None:
     n = args.trials * args.windows
     # the CNN rows: the cpu preset's settings with the paper's three modalities and the CNN
     cnn_ov = {"model.modalities": ["vibro", "force", "velocity"], "model.vibro_encoder": "cnn"}
-    cpu, _ = resolve_config("cpu", cnn_ov)
-    full_grad, _ = resolve_config("cpu", {**cnn_ov, "model.nograd_unselected": False})
-    bands, _ = resolve_config("cpu", None)  # the cpu preset as shipped: vibro tokens, band-statistics encoder
+    cpu = resolve_config("cpu", cnn_ov).model
+    full_grad = resolve_config("cpu", {**cnn_ov, "model.nograd_unselected": False}).model
+    bands = resolve_config("cpu", None).model  # the cpu preset as shipped: vibro tokens, band-statistics encoder
     res = {
         "machine": {"cpus": os.cpu_count(), "torch": torch.__version__, "threads": torch.get_num_threads()},
         "batch": {"trials": args.trials, "windows_per_trial": args.windows, "windows": n},

@@ -9,12 +9,13 @@ from typing import Annotated, Any
 
 import typer
 
-from tactilecli.cli._common import LazyBar, choice_enum, cli_command, console, emit_json, progress_bar
+from tactilecli.cli._common import LazyBar, cli_command, console, emit_json, progress_bar
 from tactilecli.errors import ConfigError
 from tactilecli.policy.act.configuration import PRESETS, ContextKind
+from tactilecli.config import parse_sets
 from tactilecli.seeds import parse_seeds
 
-__all__ = ["parse_seeds", "parse_sets", "register"]
+__all__ = ["register"]
 
 
 class ObjectSplit(str, Enum):
@@ -23,7 +24,7 @@ class ObjectSplit(str, Enum):
 
 
 #: The policy presets as a choice, so that a wrong one is a usage error listing them.
-Preset: Any = choice_enum("Preset", PRESETS)
+Preset = Enum("Preset", {name.replace("-", "_"): name for name in PRESETS}, type=str)  # type: ignore[misc]
 
 #: The task scenes (tactilecli.scenes.tasks.TASKS, written out: that module loads the simulator).
 TASK_HELP = "Task scene: rearrange | rearrange-coffee | pour | open-box."
@@ -32,24 +33,6 @@ _PRESET_WHAT = {"cpu": "minutes on a 2-core CPU", "tiny": "a smoke test: seconds
                 "lerobot-size": "LeRobot's ACT size; benchmarks"}
 PRESET_HELP = "Model/training preset: " + ", ".join(
     f"{name} ({_PRESET_WHAT[name]})" if name in _PRESET_WHAT else name for name in PRESETS) + "."
-
-
-def parse_sets(items: list[str]) -> dict[str, dict[str, Any]]:
-    """``["model.dim=64", "train.lr=1e-3"]`` -> ``{"model": {"dim": 64}, "train": {"lr": 0.001}}`` (values as JSON)."""
-    import json
-
-    out: dict[str, dict[str, Any]] = {}
-    for item in items:
-        key, sep, raw = item.partition("=")
-        section, dot, name = key.strip().partition(".")
-        if not sep or not dot or section not in ("model", "train") or not name:
-            raise ConfigError(f"--set {item!r}: expected model.FIELD=VALUE or train.FIELD=VALUE")
-        try:
-            value = json.loads(raw)
-        except json.JSONDecodeError:
-            value = raw
-        out.setdefault(section, {})[name] = value
-    return out
 
 
 def _episode_line(ep: int, episodes: int, rows: list[dict[str, Any]]) -> str:
@@ -65,34 +48,31 @@ def _episode_line(ep: int, episodes: int, rows: list[dict[str, Any]]) -> str:
 
 
 def _train_overrides(epochs: int | None, batch_size: int | None, vibro: bool | None, bf16: bool,
-                     sets: list[str] | None = None) -> dict[str, dict[str, Any]]:
+                     sets: list[str] | None = None) -> dict[str, Any]:
     out = parse_sets(sets or [])
-    train: dict[str, Any] = out.get("train", {})
     if epochs is not None:
-        train["epochs"] = epochs
+        out["train.epochs"] = epochs
     if batch_size is not None:
-        train["batch_size"] = batch_size
+        out["train.batch_size"] = batch_size
     if bf16:
-        train["bf16"] = True
-    model = out.get("model", {})
+        out["train.bf16"] = True
     if vibro is not None:  # None: the preset's choice (on for the vision presets, off for state)
-        model.setdefault("use_vibro", vibro)
-    return {"model": model, "train": train}
+        out.setdefault("model.use_vibro", vibro)
+    return out
 
 
-@cli_command
 def train_policy_cmd(
     dataset: Annotated[Path, typer.Argument(help="Demonstration dataset (tactilecli ingest-demos).")],
     context: Annotated[ContextKind, typer.Option("--context", help="Object context the policy is conditioned on.")],
     out: Annotated[Path, typer.Option("--out", "-o", help="Run folder to create (or resume).")],
     rep: Annotated[Path | None, typer.Option("--rep", help="Representation run (train-rep) that gives the context.")] = None,
-    preset: Annotated[Preset, typer.Option("--preset", help=PRESET_HELP)] = Preset.cpu,
+    preset: Annotated[Preset, typer.Option("--preset", help=PRESET_HELP)] = Preset("cpu"),  # type: ignore[valid-type]
     epochs: Annotated[int | None, typer.Option("--epochs", min=1, help="Override the preset's epochs.")] = None,
     batch_size: Annotated[int | None, typer.Option("--batch-size", min=1, help="Override the batch size (32).")] = None,
     vibro: Annotated[bool | None, typer.Option("--vibro/--no-vibro", help="Use the online vibrotactile token (vision + tactile; default: the preset's, off for --obs state).")] = None,
     obs: Annotated[str | None, typer.Option("--obs", help="Observation: vision (both cameras, the paper's) or state (joints, gripper width, TCP pose; no cameras; the state preset).")] = None,
     bf16: Annotated[bool, typer.Option("--bf16", help="Autocast the forward pass to bfloat16.")] = False,
-    sets: Annotated[list[str] | None, typer.Option("--set", help="Override a field: model.dim=64, train.lr=1e-3 (repeatable).")] = None,
+    sets: Annotated[list[str] | None, typer.Option("--set", metavar="SECTION.FIELD=VALUE", help="Override a field: model.dim=64, train.lr=1e-3 (repeatable; the value is read as JSON, else as text, then as the field's type).")] = None,
     resume: Annotated[bool, typer.Option("--resume", help="Continue from RUN/checkpoints/last.*.")] = False,
     seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the validation split, initialisation and augmentation.")] = 0,
     json_out: Annotated[bool, typer.Option("--json", help="Print the metrics as JSON on stdout.")] = False,
@@ -100,7 +80,7 @@ def train_policy_cmd(
     """Train the context-aware ACT policy on demonstrations."""
     from tactilecli.policy import train_policy
 
-    preset = preset.value
+    preset = preset.value  # type: ignore[attr-defined]
     with ExitStack() as stack:  # the bar opens at the first step, with the run's total steps
         metrics = train_policy(dataset, out, context=context, rep=rep, preset=preset, seed=seed, obs=obs,
                                overrides=_train_overrides(epochs, batch_size, vibro, bf16, sets), resume=resume,
@@ -117,7 +97,6 @@ def train_policy_cmd(
         emit_json(metrics)
 
 
-@cli_command
 def evaluate_policy_cmd(
     run: Annotated[Path, typer.Argument(help="Policy run (train-policy --out).")],
     task: Annotated[str, typer.Argument(help=TASK_HELP)],
@@ -151,7 +130,6 @@ def evaluate_policy_cmd(
         emit_json(doc)
 
 
-@cli_command
 def policy_experiment_cmd(
     task: Annotated[str, typer.Argument(help=TASK_HELP)],
     dataset: Annotated[Path, typer.Argument(help="Demonstration dataset (tactilecli ingest-demos).")],
@@ -159,12 +137,12 @@ def policy_experiment_cmd(
     out: Annotated[Path, typer.Option("--out", "-o", help="Experiment folder (experiment.json, table.md, runs/).")],
     rep: Annotated[Path | None, typer.Option("--rep", help="Representation run for tactile/text contexts.")] = None,
     ce_rep: Annotated[Path | None, typer.Option("--ce-rep", help="CE-baseline run: adds the one-hot configuration.")] = None,
-    preset: Annotated[Preset, typer.Option("--preset", help=PRESET_HELP)] = Preset.cpu,
+    preset: Annotated[Preset, typer.Option("--preset", help=PRESET_HELP)] = Preset("cpu"),  # type: ignore[valid-type]
     episodes: Annotated[int, typer.Option("--episodes", min=1, help="Evaluation episodes per run and object set.")] = 30,
     epochs: Annotated[int | None, typer.Option("--epochs", min=1, help="Override the preset's epochs.")] = None,
     variants: Annotated[str | None, typer.Option("--variants", help="Comma-separated subset of the configurations.")] = None,
     obs: Annotated[str | None, typer.Option("--obs", help="Observation of every run: vision or state (the state preset).")] = None,
-    sets: Annotated[list[str] | None, typer.Option("--set", help="Override a field for every run (repeatable).")] = None,
+    sets: Annotated[list[str] | None, typer.Option("--set", metavar="SECTION.FIELD=VALUE", help="Override a field for every run, as train-policy --set (repeatable).")] = None,
     json_out: Annotated[bool, typer.Option("--json", help="Print the experiment as JSON on stdout.")] = False,
 ) -> None:
     """Train and evaluate the paper's six policy configurations over seeds."""
@@ -173,9 +151,9 @@ def policy_experiment_cmd(
     seed_list = parse_seeds(seeds)
     overrides = parse_sets(sets or [])
     if epochs:
-        overrides.setdefault("train", {})["epochs"] = epochs
+        overrides["train.epochs"] = epochs
     names = [v.strip() for v in variants.split(",") if v.strip()] if variants else None
-    with progress_bar("policy-experiment", None, disable=json_out) as advance:
+    with progress_bar("policy-experiment", None) as advance:
         doc = run_policy_experiment(task, dataset, out, seeds=seed_list, rep=rep, ce_rep=ce_rep, preset=preset.value,
                                     episodes=episodes, overrides=overrides or None, variants=names, obs=obs,
                                     on_progress=lambda done, total, status: advance(1, status=status))
@@ -186,6 +164,6 @@ def policy_experiment_cmd(
 
 
 def register(app: typer.Typer, groups: dict[str, typer.Typer]) -> None:
-    app.command("train-policy")(train_policy_cmd)
-    app.command("evaluate-policy")(evaluate_policy_cmd)
-    app.command("policy-experiment")(policy_experiment_cmd)
+    app.command("train-policy")(cli_command(train_policy_cmd))
+    app.command("evaluate-policy")(cli_command(evaluate_policy_cmd))
+    app.command("policy-experiment")(cli_command(policy_experiment_cmd))

@@ -10,6 +10,7 @@ from rich.markup import escape
 import typer
 
 from tactilecli.cli._common import choice_enum, cli_command, console, emit_json, lazy_progress, progress_bar
+from tactilecli.config import parse_sets
 from tactilecli.errors import ConfigError
 from tactilecli.train.config import PRESETS
 
@@ -66,24 +67,6 @@ RunArg = Annotated[Path, typer.Argument(metavar="RUN", help="Run folder written 
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print the result as one JSON document on stdout.")]
 
 
-def _parse_settings(items: list[str]) -> dict[str, Any]:
-    """``["model.k=9", "epochs=5"]`` -> ``{"model.k": 9, "epochs": 5}`` (values as JSON, else strings)."""
-    import json
-
-    from tactilecli.errors import ConfigError
-
-    out: dict[str, Any] = {}
-    for item in items:
-        key, sep, raw = item.partition("=")
-        if not sep or not key.strip():
-            raise ConfigError(f"--set {item!r}: expected FIELD=VALUE (e.g. model.k=9)")
-        try:
-            out[key.strip()] = json.loads(raw)
-        except json.JSONDecodeError:
-            out[key.strip()] = raw
-    return out
-
-
 @cli_command
 def train_rep_cmd(
     dataset: DatasetArg,
@@ -101,17 +84,18 @@ def train_rep_cmd(
     threads: Annotated[int | None, typer.Option("--threads", min=1, help="torch threads (default: the cores).")] = None,
     resume: Annotated[bool, typer.Option("--resume", help="Continue an interrupted run in --out.")] = False,
     settings: Annotated[list[str] | None, typer.Option(
-        "--set", metavar="FIELD=VALUE",
-        help="Any model or training field, repeatable: model.k=9, model.ep_quota=true, weight_decay=1e-4, "
-             "model.modalities=[\"vibro\",\"force\"] (the value is read as JSON, else as a string; "
-             "fields: docs/representation.md).")] = None,
+        "--set", metavar="SECTION.FIELD=VALUE",
+        help="Any model or training field, repeatable: model.k=9, model.ep_quota=true, training.weight_decay=1e-4, "
+             "model.modalities=vibro,force (a bare name is a training field: epochs=5; the value is read as JSON, "
+             "else as text, then as the field's type; fields: docs/representation.md).")] = None,
     json_out: JsonOpt = False,
 ) -> None:
     """Train the token-learner model on the dataset's train split (80/20 stratified validation)."""
     from tactilecli.train import train_rep
 
-    overrides: dict[str, Any] = _parse_settings(settings or [])
-    for key, value in (("epochs", epochs), ("batch_size", batch_size), ("lr", lr), ("threads", threads),
+    overrides: dict[str, Any] = parse_sets(settings or [])
+    for key, value in (("training.epochs", epochs), ("training.batch_size", batch_size), ("training.lr", lr),
+                       ("training.threads", threads),
                        ("model.selection", selection), ("model.head", head)):
         if value is not None:
             overrides[key] = value
@@ -243,7 +227,7 @@ def experiment_cmd(
     epochs: Annotated[int | None, typer.Option("--epochs", min=1, help="Override the preset's epochs.")] = None,
     jobs: Annotated[int, typer.Option("--jobs", "-j", min=1, help="Runs trained in parallel (threads split between them).")] = 1,
     settings: Annotated[list[str] | None, typer.Option(
-        "--set", metavar="FIELD=VALUE",
+        "--set", metavar="SECTION.FIELD=VALUE",
         help="A model or training field for every run, repeatable (as train-rep --set); a variant's own "
              "settings win.")] = None,
     json_out: JsonOpt = False,
@@ -251,9 +235,9 @@ def experiment_cmd(
     """One of the paper's experiments over several seeds: per-seed metrics and a mean ± std table."""
     from tactilecli.evaluate import run_experiment, run_suites
 
-    overrides = _parse_settings(settings or [])
+    overrides = parse_sets(settings or [])
     if epochs is not None:
-        overrides["epochs"] = epochs
+        overrides["training.epochs"] = epochs
     with _bar(f"experiment {suite.value}", json_out) as cb:
         if suite is Suite.all:
             docs = run_suites(dataset, out, seeds=seeds, preset=preset.value, jobs=jobs, on_progress=cb,

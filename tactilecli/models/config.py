@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import dataclass, field
 from typing import Any
 
+from tactilecli.config import from_dict, to_dict
 from tactilecli.errors import ConfigError
 
 __all__ = ["HEADS", "MODALITIES", "NORMS", "SELECTIONS", "SLOT_PROJECTIONS", "VIBRO_ENCODERS", "ModelConfig"]
@@ -27,6 +28,49 @@ class ModelConfig:
 
     Shapes: a trial is T windows; each window gives one token per modality, so the token
     sequence is (len(modalities) * T, d_token).
+
+    Args:
+        n_mics: microphones, one input channel each (set from the dataset).
+        n_mels: mel bands of a window's log-mel (set from the dataset).
+        n_frames: frames of a window's log-mel (set from the dataset).
+        modalities: the token kinds, a non-empty subset of ``vibro``, ``force``, ``velocity``.
+        vibro_encoder: ``cnn`` (the PANN Cnn6-like CNN, the paper) or ``bands`` (an MLP over each
+            mel band's max and mean over the window's frames; a CPU-budget departure, see
+            docs/representation.md).
+        cnn_widths: channels of the CNN's blocks (5x5 conv, norm, ReLU, 2x2 average pool each).
+        cnn_kernel: the CNN's kernel size, odd.
+        norm: the CNN's normalisation: ``batch``, ``group`` (GroupNorm(1), per sample) or ``none``.
+        d_token: width of a window's token.
+        d_hidden: width of the fused token the scorer and the projection see.
+        d_obj: width of the object embedding (and of the projected text anchors).
+        mlp_hidden: hidden width of the force/velocity MLPs and of the band encoder.
+        selection: token compression, one of ``topk`` (the paper's learner), ``mean_all``,
+            ``attention_all``, ``random_per_ep``, ``mean_per_ep``, ``mean_max_per_ep``.
+        k: tokens the top-K learner keeps.
+        random_per_ep: tokens drawn per EP by ``random_per_ep``.
+        nograd_unselected: encode the windows the selector drops under no-grad and recompute the
+            top-K with grad (needs a per-sample ``norm`` and ``topk``).
+        select_noise: training only: Gumbel noise of this scale added to the scores *for
+            choosing* the top-K (the soft mask uses the clean scores), so that every modality's
+            tokens are sometimes chosen and every encoder learns; 0 disables it (the paper).
+        slot_projection: how the K selected tokens become the object feature: ``flatten`` (the
+            paper: concatenated in decreasing score order, one linear projection of
+            K * d_hidden), ``shared`` (every slot projected by the same linear map and summed:
+            the flatten with its K slot weights tied, so a token means the same whatever its
+            rank; a departure) or ``per_ep`` (with ``ep_quota``: each EP's K/6 selected tokens
+            summed, the 6 EP features flattened in EP order and projected).
+        token_norm: LayerNorm each modality's tokens before the fuse projection (it puts the
+            modalities on one scale for the scorer, and also removes each token's overall level).
+        ep_quota: choose K / 6 tokens from each EP (by score within the EP; slots ordered by EP,
+            then by decreasing score) instead of a global top-K (a departure).
+        modality_quota: choose K / n_modalities tokens from each modality instead of a global
+            top-K (a departure, for small data where one modality's scores crowd out the others).
+        head: ``triplet`` (text-aligned embedding, the paper) or ``ce`` (four linear heads,
+            cross-entropy).
+        text_dim: width of the sentence embeddings of the text anchors (384).
+        text_proj_seed: seed of the fixed semi-orthogonal map text_dim -> d_obj applied to the
+            text anchors.
+        extra: free-form notes saved with the run; the model ignores them.
     """
 
     # inputs
@@ -48,33 +92,15 @@ class ModelConfig:
     selection: str = "topk"
     k: int = 18
     random_per_ep: int = 3
-    #: encode the windows the selector drops under no-grad and recompute the top-K with grad
     nograd_unselected: bool = False
-    #: training only: Gumbel noise of this scale added to the scores *for choosing* the top-K
-    #: (the soft mask uses the clean scores), so that every modality's tokens are sometimes chosen
-    #: and every encoder learns; 0 disables it (the paper)
     select_noise: float = 0.0
-    #: how the K selected tokens become the object feature: ``flatten`` (the paper: concatenated in
-    #: decreasing score order, one linear projection of K * d_hidden) or ``shared`` (every slot
-    #: projected by the same linear map and summed: the flatten with its K slot weights tied, so a
-    #: token means the same whatever its rank; a departure, see docs/representation.md) or
-    #: ``per_ep`` (with ``ep_quota``: each EP's K/6 selected tokens summed, the 6 EP features
-    #: flattened in EP order and projected: learned selection inside each EP, no rank slots)
     slot_projection: str = "flatten"
-    #: LayerNorm each modality's tokens before the fuse projection (it puts the modalities on one
-    #: scale for the scorer, and also removes each token's overall level)
     token_norm: bool = True
-    #: choose K / 6 tokens from each EP (by score within the EP; slots ordered by EP, then by
-    #: decreasing score) instead of a global top-K, so that each slot of the flattened feature
-    #: holds a token of one EP (a departure, see docs/representation.md)
     ep_quota: bool = False
-    #: choose K / n_modalities tokens from each modality instead of a global top-K (a departure
-    #: from the paper, for small data where one modality's scores can crowd out the others)
     modality_quota: bool = False
     # head
     head: str = "triplet"
     text_dim: int = 384
-    #: seed of the fixed semi-orthogonal map 384 -> d_obj applied to the text anchors
     text_proj_seed: int = 0
     extra: dict[str, Any] = field(default_factory=dict)
 
@@ -128,16 +154,11 @@ class ModelConfig:
         if self.nograd_unselected and self.selection != "topk":
             raise ConfigError(f"model.nograd_unselected applies to model.selection 'topk' only, got {self.selection!r}")
 
-    def to_json(self) -> dict[str, Any]:
-        d = asdict(self)
-        d["modalities"] = list(self.modalities)
-        d["cnn_widths"] = list(self.cnn_widths)
-        return d
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON values (tuples as lists), as ``RUN/config.json`` holds them."""
+        return to_dict(self)  # type: ignore[no-any-return]
 
     @classmethod
-    def from_json(cls, d: dict[str, Any]) -> ModelConfig:
-        names = {f.name for f in fields(cls)}
-        unknown = set(d) - names
-        if unknown:
-            raise ConfigError(f"model config: unknown key(s) {sorted(unknown)}")
-        return cls(**d)
+    def from_dict(cls, d: dict[str, Any], *, source: str | None = None) -> ModelConfig:
+        """The inverse of :meth:`to_dict`; a missing field takes its default, an unknown one is a ConfigError."""
+        return from_dict(cls, d, source=source, prefix="model.")

@@ -22,7 +22,6 @@ evaluates it on seen and unseen objects and writes ``DIR/experiment.json`` and `
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -101,7 +100,7 @@ def run_policy_experiment(
     ce_rep: str | Path | None = None,
     preset: str = "cpu",
     episodes: int = 30,
-    overrides: dict[str, dict[str, Any]] | None = None,
+    overrides: dict[str, Any] | None = None,
     variants: list[str] | None = None,
     env_factory: Callable[..., Any] | None = None,
     on_progress: ProgressFn | None = None,
@@ -131,8 +130,7 @@ def run_policy_experiment(
         per_seed: dict[str, Any] = {}
         for seed in seeds:
             run = root / "runs" / v.name / f"seed{seed}"
-            ov = json.loads(json.dumps(overrides or {}))
-            ov.setdefault("model", {})["use_vibro"] = v.vibro
+            ov = {**overrides, "model.use_vibro": v.vibro}
             rep_for = ce_rep if v.context is ContextKind.onehot else rep
             resume = (run / "config.json").is_file()
             train_policy(dataset, run, context=v.context, rep=None if v.context in (ContextKind.none, ContextKind.oracle) else rep_for,
@@ -152,7 +150,7 @@ def run_policy_experiment(
         results.append({"name": v.name, "label": v.label, "context": v.context.value, "vibro": v.vibro,
                         "per_seed": per_seed, "summary": summary})
     doc = {"kind": "policy-experiment", "task": task, "seeds": list(seeds), "preset": preset,
-           "obs": ((overrides or {}).get("model") or {}).get("obs", "vision"),
+           "obs": overrides.get("model.obs", "vision"),
            "episodes": episodes, "variants": results}
     write_json(root / "experiment.json", doc)
     (root / "table.md").write_text(_table(task, results))

@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from tactilecli.config import apply_overrides, coerce, flatten_overrides
 from tactilecli.errors import ConfigError, ModelError
 from tactilecli.jsonio import read_json, write_json
 from tactilecli.policy.act.configuration import ContextKind, PolicyConfig, preset_config, resolve_obs
@@ -150,7 +151,7 @@ def train_policy(
     rep: str | Path | None = None,
     preset: str = "cpu",
     seed: int = 0,
-    overrides: dict[str, dict[str, Any]] | None = None,
+    overrides: dict[str, Any] | None = None,
     resume: bool = False,
     on_progress: ProgressFn | None = None,
     obs: str | None = None,
@@ -172,9 +173,10 @@ def train_policy(
         if (out / "model.safetensors").is_file():
             return read_json(out / "metrics.json", error=ModelError)
         provider = make_provider(cfg.context, rep, anchors=load_anchors(out))
-        epochs = ((overrides or {}).get("train") or {}).get("epochs")
+        apply_overrides(PolicyConfig, {}, overrides)  # the names are checked; only train.epochs applies
+        epochs = overrides.get("train.epochs")
         if epochs is not None:
-            cfg.train.epochs = int(epochs)
+            cfg.train.epochs = coerce("train.epochs", epochs, int)
     else:
         try:
             kind = ContextKind(context)
@@ -302,15 +304,15 @@ def _main(argv: list[str] | None = None) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--epochs", type=int, default=None)
     p.add_argument("--batch-size", type=int, default=None)
-    p.add_argument("--overrides", default=None, help="JSON {\"model\": {...}, \"train\": {...}}")
+    p.add_argument("--overrides", default=None, help="JSON {\"model.dim\": 64, \"train.lr\": 1e-3} (or {\"model\": {...}, \"train\": {...}})")
     p.add_argument("--resume", action="store_true")
     p.add_argument("--obs", default=None, choices=("vision", "state"))
     a = p.parse_args(argv)
-    overrides: dict[str, dict[str, Any]] = json.loads(a.overrides) if a.overrides else {}
+    overrides: dict[str, Any] = flatten_overrides(json.loads(a.overrides)) if a.overrides else {}
     if a.epochs is not None:
-        overrides.setdefault("train", {})["epochs"] = a.epochs
+        overrides["train.epochs"] = a.epochs
     if a.batch_size is not None:
-        overrides.setdefault("train", {})["batch_size"] = a.batch_size
+        overrides["train.batch_size"] = a.batch_size
     train_policy(a.dataset, a.out, context=a.context, rep=a.rep, preset=a.preset, seed=a.seed,
                  overrides=overrides or None, resume=a.resume, obs=a.obs)
 

@@ -10,6 +10,7 @@ _EXPORTS: dict[str, str] = {
     "LoadedRun": "tactilecli.train.checkpoint",
     "PRESETS": "tactilecli.train.config",
     "ProgressFn": "tactilecli.progress",
+    "RepConfig": "tactilecli.train.config",
     "TrainConfig": "tactilecli.train.config",
     "class_anchor_texts": "tactilecli.train.loop",
     "load_run": "tactilecli.train.checkpoint",

@@ -130,7 +130,7 @@ def load_run(run: str | os.PathLike[str]) -> LoadedRun:
         raise ModelError(f"{path}: no model.safetensors{hint}")
     config = jsonio.read_doc(path / "config.json", RUN_FORMAT, error=ModelError)
     try:
-        mcfg = ModelConfig.from_json(config["model"])
+        mcfg = ModelConfig.from_dict(config["model"], source=str(path / "config.json"))
     except KeyError as exc:
         raise ModelError(f"{path / 'config.json'}: no 'model' section") from exc
     model = TactileRepModel(mcfg)

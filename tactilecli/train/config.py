@@ -1,20 +1,57 @@
-"""Training configuration and presets (``cpu`` for this 2-core box, ``paper`` for a GPU)."""
+"""Configuration of ``train-rep``: the model and the training, their presets, one resolver.
+
+``resolve_config(preset, overrides) -> RepConfig``: the preset's values, then the overrides,
+``section.field=value`` with the sections ``model`` (:class:`~tactilecli.models.config.ModelConfig`)
+and ``training`` (:class:`TrainConfig`); a bare field name is a training field (``epochs=5`` is
+``training.epochs=5``). Parsing, type coercion and the error lines are the shared
+:mod:`tactilecli.config`. Presets: ``cpu`` for this 2-core box, ``paper`` for a GPU, ``tiny``.
+"""
 
 from __future__ import annotations
 
 import copy
-from dataclasses import asdict, dataclass, fields
+from dataclasses import dataclass, field
 from typing import Any
 
+from tactilecli.config import apply_overrides, from_dict, to_dict
 from tactilecli.errors import ConfigError
 from tactilecli.models.config import ModelConfig
 
-__all__ = ["PRESETS", "TrainConfig", "resolve_config"]
+__all__ = ["PRESETS", "RepConfig", "TrainConfig", "resolve_config"]
 
 
 @dataclass
 class TrainConfig:
-    """Optimisation and data options of ``train-rep`` (Appendix A, "Training protocol")."""
+    """Optimisation and data options of ``train-rep`` (Appendix A, "Training protocol").
+
+    Args:
+        epochs: passes over the training trials (paper: 200).
+        batch_size: trials per batch (paper: 32); >= 2, the triplets need in-batch negatives.
+        lr: Adam learning rate (paper: 1e-4), annealed by a cosine over ``epochs``.
+        weight_decay: Adam weight decay (paper: 0).
+        margin: triplet-loss margin.
+        object_anchored: anchor the triplets on the object embedding instead of the text anchors.
+        select_noise_anneal: fraction of the epochs over which ``model.select_noise`` decays
+            linearly to 0 (0: constant), so the last epochs train on the same deterministic
+            top-K that evaluation uses; 0 to 1.
+        val_fraction: share of the ``train`` trials held out for validation, stratified by
+            configuration; 0 <= f < 1.
+        val_every: validate every this many epochs and after the last (the validation pass reads
+            every window of every validation trial: with ``windows_per_ep`` it can cost more than
+            the epoch itself).
+        include_transit: also feed the windows between EPs (``transit``) to the model.
+        augment: time/frequency stripe dropping on the log-mel and Gaussian noise on the series.
+        windows_per_ep: windows drawn per EP and trial for each training step (0: every window);
+            evaluation and validation always use every window.
+        noise_sigma: standard deviation of the Gaussian noise on the normalised force and
+            velocity windows when ``augment``.
+        threads: torch threads (0: the machine's cores divided by the processes).
+        amp: ``none`` or ``bf16`` (autocast the forward pass).
+        channels_last: feed the vibrotactile CNN channels-last tensors.
+        compile: ``torch.compile`` each encoder.
+        chunk: windows per no-grad encoder call.
+        eval_batch: trials per evaluation batch.
+    """
 
     # schedule (paper: 200 epochs, batch 32 trials, Adam 1e-4, no weight decay, cosine annealing)
     epochs: int = 200
@@ -24,27 +61,21 @@ class TrainConfig:
     # loss
     margin: float = 0.2
     object_anchored: bool = False
-    #: fraction of the epochs over which ``model.select_noise`` decays linearly to 0 (0: constant),
-    #: so the last epochs train on the same deterministic top-K that evaluation uses
     select_noise_anneal: float = 0.0
     # data
     val_fraction: float = 0.2
-    #: validate every this many epochs and after the last (the validation pass reads every window
-    #: of every validation trial: with ``windows_per_ep`` it can cost more than the epoch itself)
     val_every: int = 1
     include_transit: bool = False
     augment: bool = True
-    #: windows drawn per EP and trial for each training step (0: every window); evaluation and
-    #: validation always use every window
     windows_per_ep: int = 0
     noise_sigma: float = 0.02
     # speed
-    threads: int = 0  # 0: the machine's cores divided by the processes
-    amp: str = "none"  # none | bf16 (autocast)
+    threads: int = 0
+    amp: str = "none"
     channels_last: bool = False
     compile: bool = False
-    chunk: int = 512  # windows per no-grad encoder call
-    eval_batch: int = 8  # trials per evaluation batch
+    chunk: int = 512
+    eval_batch: int = 8
 
     def __post_init__(self) -> None:
         for name in ("epochs", "batch_size", "chunk", "eval_batch", "val_every"):
@@ -99,51 +130,40 @@ PRESETS: dict[str, dict[str, dict[str, Any]]] = {
     },
 }
 
-_MODEL_KEYS = {f.name for f in fields(ModelConfig)}
-_TRAIN_KEYS = {f.name for f in fields(TrainConfig)}
+@dataclass
+class RepConfig:
+    """The resolved configuration of a representation run (``RUN/config.json`` holds its two
+    sections beside the run's data facts).
+
+    Args:
+        model: the token-learner model (:class:`~tactilecli.models.config.ModelConfig`).
+        training: optimisation and data options (:class:`TrainConfig`).
+    """
+
+    model: ModelConfig = field(default_factory=ModelConfig)
+    training: TrainConfig = field(default_factory=TrainConfig)
+
+    def to_dict(self) -> dict[str, Any]:
+        return to_dict(self)  # type: ignore[no-any-return]
+
+    @classmethod
+    def from_dict(cls, doc: dict[str, Any], *, source: str | None = None) -> RepConfig:
+        return from_dict(cls, doc, source=source)
 
 
-def resolve_config(preset: str, overrides: dict[str, Any] | None) -> tuple[ModelConfig, TrainConfig]:
-    """Preset defaults, then ``overrides``: ``{"epochs": 5, "model.k": 9, "model": {...}}``.
+def resolve_config(preset: str, overrides: dict[str, Any] | None) -> RepConfig:
+    """Preset defaults, then ``overrides``: ``{"model.k": 9, "training.epochs": 5}`` (a bare name,
+    ``"epochs"``, is a training field; section mappings ``{"model": {...}}`` work too).
 
-    A flat key names a training field, ``model.<field>`` (or a ``model`` mapping) a model field.
     An override that implies another setting sets it unless that one is given too:
     ``model.selection`` other than ``topk`` turns ``model.nograd_unselected`` off.
     """
     if preset not in PRESETS:
         raise ConfigError(f"--preset {preset!r}: expected one of {', '.join(PRESETS)}")
     spec = copy.deepcopy(PRESETS[preset])
-    explicit: set[str] = set()  # model fields the caller set
-    for key, value in (overrides or {}).items():
-        if key == "model" and isinstance(value, dict):
-            items = [(f"model.{k}", v) for k, v in value.items()]
-        elif key == "training" and isinstance(value, dict):
-            items = list(value.items())
-        else:
-            items = [(key, value)]
-        for k, v in items:
-            if k.startswith("model."):
-                name = k.split(".", 1)[1]
-                if name not in _MODEL_KEYS:
-                    raise ConfigError(f"override {k!r}: unknown model field (expected one of {sorted(_MODEL_KEYS)})")
-                spec["model"][name] = v
-                explicit.add(name)
-            else:
-                name = k.split(".", 1)[1] if k.startswith("training.") else k
-                if name not in _TRAIN_KEYS:
-                    raise ConfigError(f"override {k!r}: unknown training field (expected one of {sorted(_TRAIN_KEYS)})")
-                spec["training"][name] = v
+    explicit = apply_overrides(RepConfig, spec, overrides, default_section="training")
     # Settings an option implies: only top-K selection leaves windows unselected, so another
     # selection turns a preset's no-grad pass for unselected windows off (set both to be told).
-    if spec["model"].get("selection", "topk") != "topk" and "nograd_unselected" not in explicit:
+    if spec["model"].get("selection", "topk") != "topk" and "model.nograd_unselected" not in explicit:
         spec["model"]["nograd_unselected"] = False
-    try:
-        model = ModelConfig(**spec["model"])
-        training = TrainConfig(**spec["training"])
-    except TypeError as exc:
-        raise ConfigError(f"preset {preset!r}: {exc}") from exc
-    return model, training
-
-
-def train_config_json(cfg: TrainConfig) -> dict[str, Any]:
-    return asdict(cfg)
+    return from_dict(RepConfig, spec)

@@ -21,6 +21,7 @@ import numpy as np
 import torch
 import torch.distributed as dist
 
+from tactilecli.config import to_dict
 from tactilecli.dataset import Dataset, open_dataset
 from tactilecli.errors import ConfigError, DatasetError, ModelError
 from tactilecli.labels import AXES, AXIS_CLASSES
@@ -29,7 +30,7 @@ from tactilecli.models import TactileRepModel, ce_loss, triplet_loss
 from tactilecli.progress import ProgressFn
 from tactilecli.text import TRAINING_PROMPTS, embed_texts, model_id
 from tactilecli.train.checkpoint import RUN_FORMAT, load_state, save_state, write_tensors
-from tactilecli.train.config import resolve_config, train_config_json
+from tactilecli.train.config import resolve_config
 from tactilecli.train.data import Normaliser, build_index, collate, stratified_split
 from tactilecli.train.predict import accuracy, classify, predict
 
@@ -86,7 +87,8 @@ def train_rep(
 
     Returns the metrics document (``RUN/metrics.json``) plus ``run`` (the folder).
     """
-    mcfg, tcfg = resolve_config(preset, overrides)
+    cfg = resolve_config(preset, overrides)
+    mcfg, tcfg = cfg.model, cfg.training
     rank, world = _dist_info()
     run = Path(out)
     ds = _as_dataset(dataset)
@@ -114,8 +116,8 @@ def train_rep(
         "version": 1,
         "preset": preset,
         "seed": seed,
-        "model": mcfg.to_json(),
-        "training": train_config_json(tcfg),
+        "model": mcfg.to_dict(),
+        "training": to_dict(tcfg),
         "data": {
             "dataset": str(ds.path),
             "train_trials": [full.trial_ids[i] for i in tr_pos],

@@ -155,9 +155,9 @@ def test_train_rep_selection_implies_its_settings(tmp_path: Path) -> None:
     from tactilecli.errors import ConfigError
     from tactilecli.train import resolve_config
 
-    model, _ = resolve_config("tiny", {"model.selection": "mean_per_ep"})
+    model = resolve_config("tiny", {"model.selection": "mean_per_ep"}).model
     assert model.selection == "mean_per_ep" and model.nograd_unselected is False
-    assert resolve_config("tiny", {})[0].nograd_unselected is True
+    assert resolve_config("tiny", {}).model.nograd_unselected is True
     with pytest.raises(ConfigError, match="applies to model.selection 'topk' only"):
         resolve_config("tiny", {"model.selection": "mean_per_ep", "model.nograd_unselected": True})
     ds = make_dataset(tmp_path / "ds", per_config={"train": 2, "seen": 1, "unseen": 1}, windows_per_ep=2)

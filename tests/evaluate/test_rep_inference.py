@@ -168,7 +168,7 @@ def test_cli_commands(trained: tuple[Path, Path], tmp_path: Path) -> None:
         (["experiment", "all", "{ds}", "--out", "{tmp}/e", "--seeds", "x"], "--seeds 'x'"),
         (["experiment", "full", "{ds}", "--out", "{tmp}/e", "--preset", "tiny", "--set", "model.kk=3"],
          "override 'model.kk': unknown model field"),
-        (["experiment", "full", "{ds}", "--out", "{tmp}/e", "--set", "epochs"], "--set 'epochs': expected FIELD=VALUE"),
+        (["experiment", "full", "{ds}", "--out", "{tmp}/e", "--set", "epochs"], "--set 'epochs': expected section.field=value"),
     ],
 )
 def test_cli_errors(trained: tuple[Path, Path], tmp_path: Path, args: list[str], message: str) -> None:

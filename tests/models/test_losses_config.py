@@ -86,9 +86,9 @@ def test_config_errors(kwargs: dict, match: str) -> None:
 
 def test_config_json_round_trip_and_unknown_key() -> None:
     c = ModelConfig(cnn_widths=(8, 16), norm="group", nograd_unselected=True)
-    assert ModelConfig.from_json(c.to_json()) == c
+    assert ModelConfig.from_dict(c.to_dict()) == c
     with pytest.raises(ConfigError, match="unknown key"):
-        ModelConfig.from_json({**c.to_json(), "dropout": 0.1})
+        ModelConfig.from_dict({**c.to_dict(), "dropout": 0.1})
 
 
 def test_norm_none_is_a_bias_only_block() -> None:

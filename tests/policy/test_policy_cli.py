@@ -7,8 +7,9 @@ import pytest
 from typer.testing import CliRunner
 
 from tactilecli.cli.main import app
-from tactilecli.cli.policy import parse_seeds, parse_sets
+from tactilecli.config import parse_sets
 from tactilecli.errors import ConfigError
+from tactilecli.seeds import parse_seeds
 from tests.policy.conftest import TINY
 
 runner = CliRunner()
@@ -43,8 +44,10 @@ def test_train_policy_json(tmp_path: Path, demoset: Path) -> None:
     [
         (["--context", "tactile"], "--context tactile: needs --rep RUN"),
         (["--context", "none", "--preset", "huge"], "--preset 'huge'"),
-        (["--context", "none", "--set", "model.dimm=3"], "model.dimm: unknown field"),
-        (["--context", "none", "--set", "dim=3"], "--set 'dim=3': expected model.FIELD=VALUE"),
+        (["--context", "none", "--set", "model.dimm=3"], "override 'model.dimm': unknown model field"),
+        (["--context", "none", "--set", "dim=3"], "override 'dim': expected section.field (section one of model, train)"),
+        (["--context", "none", "--set", "dim"], "--set 'dim': expected section.field=value"),
+        (["--context", "none", "--set", "model.dim=big"], "model.dim='big': expected an integer"),
     ],
 )
 def test_train_policy_errors(tmp_path: Path, demoset: Path, args: list[str], message: str) -> None:
@@ -98,7 +101,7 @@ def test_parsers() -> None:
         with pytest.raises(ConfigError, match="--seeds"):
             parse_seeds(bad)
     assert parse_sets(["model.dim=64", "train.lr=1e-3", "model.image_size=[64, 64]"]) == {
-        "model": {"dim": 64, "image_size": [64, 64]}, "train": {"lr": 1e-3}}
+        "model.dim": 64, "model.image_size": [64, 64], "train.lr": 1e-3}
 
 
 def test_evaluate_policy_reports_each_episode_and_progress_inside_it(tmp_path: Path, oracle_run: Path) -> None:

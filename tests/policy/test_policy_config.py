@@ -3,7 +3,7 @@ from __future__ import annotations
 import pytest
 
 from tactilecli.errors import ConfigError
-from tactilecli.policy.act.configuration import PRESETS, ACTConfig, ContextKind, PolicyConfig, TrainConfig, preset_config
+from tactilecli.policy.act.configuration import PRESETS, ACTConfig, ContextKind, PolicyConfig, PolicyTrainConfig, preset_config
 
 
 @pytest.mark.parametrize("kind", list(ContextKind))
@@ -18,7 +18,7 @@ def test_preset_round_trips_through_json(kind: ContextKind, preset: str) -> None
 
 
 def test_paper_training_defaults() -> None:
-    t = TrainConfig()
+    t = PolicyTrainConfig()
     assert (t.batch_size, t.lr, t.weight_decay, t.epochs, t.val_fraction) == (32, 4e-4, 1e-4, 50, 0.2)
     m = ACTConfig()
     assert (m.chunk_size, m.n_action_steps, m.n_wrist_tokens, m.vibro_dim, m.action_dim) == (64, 32, 8, 256, 8)
@@ -42,9 +42,9 @@ def test_model_config_errors_name_the_field(kwargs: dict, match: str) -> None:
 
 def test_train_config_errors() -> None:
     with pytest.raises(ConfigError, match="val_fraction=1.0"):
-        TrainConfig(val_fraction=1.0)
+        PolicyTrainConfig(val_fraction=1.0)
     with pytest.raises(ConfigError, match="weight_decay=-1"):
-        TrainConfig(weight_decay=-1)
+        PolicyTrainConfig(weight_decay=-1)
 
 
 def test_unknown_preset_context_and_override() -> None:
@@ -52,9 +52,9 @@ def test_unknown_preset_context_and_override() -> None:
         preset_config("gpu", context="none")
     with pytest.raises(ConfigError, match="--context 'label'"):
         preset_config("cpu", context="label")
-    with pytest.raises(ConfigError, match="model.width: unknown field"):
+    with pytest.raises(ConfigError, match="override 'model.width': unknown model field"):
         preset_config("cpu", context="none", overrides={"model": {"width": 3}})
-    with pytest.raises(ConfigError, match="section 'optim'"):
+    with pytest.raises(ConfigError, match="unknown section 'optim'"):
         preset_config("cpu", context="none", overrides={"optim": {}})
 
 

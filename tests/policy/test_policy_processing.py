@@ -8,7 +8,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from tactilecli.errors import ModelError
-from tactilecli.policy.act.configuration import TrainConfig
+from tactilecli.policy.act.configuration import PolicyTrainConfig
 from tactilecli.policy.act.processing import Normalizer, augment_batch, images_to_tensor
 
 
@@ -50,7 +50,7 @@ def _batch() -> dict[str, torch.Tensor]:
 
 
 def test_augmentation_is_reproducible_and_in_range() -> None:
-    cfg = TrainConfig()
+    cfg = PolicyTrainConfig()
     a = augment_batch(_batch(), cfg, torch.Generator().manual_seed(5))
     b = augment_batch(_batch(), cfg, torch.Generator().manual_seed(5))
     c = augment_batch(_batch(), cfg, torch.Generator().manual_seed(6))
@@ -65,5 +65,5 @@ def test_augmentation_is_reproducible_and_in_range() -> None:
 
 def test_augmentation_off_returns_the_batch() -> None:
     batch = _batch()
-    out = augment_batch(batch, TrainConfig(augment=False), torch.Generator())
+    out = augment_batch(batch, PolicyTrainConfig(augment=False), torch.Generator())
     assert out is batch

@@ -13,7 +13,7 @@ import torch
 
 from tactilecli.errors import ConfigError
 from tactilecli.policy import PolicyRunner, evaluate_policy, load_policy, train_policy
-from tactilecli.policy.act.configuration import TrainConfig, preset_config, resolve_obs
+from tactilecli.policy.act.configuration import PolicyTrainConfig, preset_config, resolve_obs
 from tactilecli.policy.act.processing import _shift
 from tactilecli.policy.train import lr_at
 from tests.policy.scene_double import DoubleEnv
@@ -43,8 +43,9 @@ def test_tcp_features_are_the_scene_tcp_pose() -> None:
 
 
 def test_resolve_obs() -> None:
-    assert resolve_obs("cpu", "state", None) == ("state", {"model": {"obs": "state"}})
-    assert resolve_obs("default", "state", {"train": {"lr": 1.0}}) == ("default", {"train": {"lr": 1.0}, "model": {"obs": "state"}})
+    assert resolve_obs("cpu", "state", None) == ("state", {"model.obs": "state"})
+    assert resolve_obs("default", "state", {"train": {"lr": 1.0}}) == ("default", {"train.lr": 1.0, "model.obs": "state"})
+    assert resolve_obs("default", None, {"train.lr": 1.0}) == ("default", {"train.lr": 1.0})
     assert resolve_obs("cpu", None, None) == ("cpu", {})
     with pytest.raises(ConfigError, match="--obs 'depth'"):
         resolve_obs("cpu", "depth", None)
@@ -58,14 +59,14 @@ def test_resolve_obs() -> None:
 
 
 def test_cosine_learning_rate() -> None:
-    t = TrainConfig(lr=1e-3, lr_min_fraction=0.1)
+    t = PolicyTrainConfig(lr=1e-3, lr_min_fraction=0.1)
     rates = [lr_at(t, k, 11) for k in range(11)]
     assert rates[0] == pytest.approx(1e-3) and rates[-1] == pytest.approx(1e-4)
     assert all(a > b for a, b in zip(rates, rates[1:]))
     assert rates[5] == pytest.approx(0.55e-3)
-    assert lr_at(TrainConfig(lr=1e-3, lr_schedule="constant"), 7, 11) == 1e-3
+    assert lr_at(PolicyTrainConfig(lr=1e-3, lr_schedule="constant"), 7, 11) == 1e-3
     with pytest.raises(ConfigError, match="lr_schedule='step'"):
-        TrainConfig(lr_schedule="step")
+        PolicyTrainConfig(lr_schedule="step")
 
 
 def test_shift_moves_the_image_by_at_most_the_limit() -> None:

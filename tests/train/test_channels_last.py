@@ -40,7 +40,8 @@ def store(tmp_path_factory: pytest.TempPathFactory) -> Path:
 @pytest.mark.parametrize("flag", [False, True])
 def test_train_rep_wires_training_channels_last(store: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
                                                 flag: bool) -> None:
-    mcfg, tcfg = resolve_config("tiny", {"channels_last": flag})
+    cfg = resolve_config("tiny", {"training.channels_last": flag})
+    mcfg, tcfg = cfg.model, cfg.training
     assert mcfg.vibro_encoder == "cnn" and tcfg.channels_last is flag
     seen: list[bool] = []
 

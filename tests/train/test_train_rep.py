@@ -129,7 +129,8 @@ def test_config_errors(preset: str, overrides: dict | None, match: str) -> None:
 
 
 def test_paper_preset_is_the_paper() -> None:
-    m, t = resolve_config("paper", None)
+    cfg = resolve_config("paper", None)
+    m, t = cfg.model, cfg.training
     assert m.cnn_widths == (64, 128, 256, 512) and m.k == 18 and m.d_obj == 256
     assert (t.epochs, t.batch_size, t.lr, t.weight_decay, t.margin, t.noise_sigma) == (200, 32, 1e-4, 0.0, 0.2, 0.02)
 
@@ -178,17 +179,18 @@ def test_select_noise_anneal_schedule_and_validation() -> None:
 
     assert [_noise_scale(0.0, e, 10) for e in (0, 5, 9)] == [1.0, 1.0, 1.0]
     assert [round(_noise_scale(0.5, e, 10), 6) for e in (0, 1, 4, 5, 9)] == [1.0, 0.8, 0.2, 0.0, 0.0]
-    _, t = resolve_config("cpu", {"select_noise_anneal": 0.25})
+    t = resolve_config("cpu", {"training.select_noise_anneal": 0.25}).training
     assert t.select_noise_anneal == 0.25
     with pytest.raises(ConfigError, match="select_noise_anneal 1.5"):
         resolve_config("cpu", {"select_noise_anneal": 1.5})
 
 
 def test_cpu_preset_uses_the_measured_configuration() -> None:
-    m, t = resolve_config("cpu", None)
+    cfg = resolve_config("cpu", None)
+    m, t = cfg.model, cfg.training
     assert m.modalities == ("vibro",) and m.vibro_encoder == "bands" and m.select_noise == 0.0 and t.object_anchored
     assert t.epochs == 150
-    m, _ = resolve_config("cpu", {"model.modalities": ["vibro", "force", "velocity"]})
+    m = resolve_config("cpu", {"model.modalities": ["vibro", "force", "velocity"]}).model
     assert m.modalities == ("vibro", "force", "velocity") and m.norm == "group"
 
 
@@ -236,8 +238,10 @@ def test_train_rep_cli_set_overrides_any_field(tmp_path) -> None:
     cfg = json.loads((tmp_path / "run" / "config.json").read_text())
     assert cfg["model"]["k"] == 6 and cfg["model"]["ep_quota"] is True and cfg["model"]["slot_projection"] == "per_ep"
     assert cfg["training"]["windows_per_ep"] == 1
-    for bad, says in ((["--set", "model.k"], "expected FIELD=VALUE"),
+    for bad, says in ((["--set", "model.k"], "expected section.field=value"),
                       (["--set", "model.nope=1"], "unknown model field"),
+                      (["--set", "model.k=many"], "model.k='many': expected an integer"),
+                      (["--set", "optim.lr=1"], "unknown section 'optim'"),
                       (["--set", "model.k=5", "--set", "model.ep_quota=true"], "multiple of the 6 EPs")):
         r = subprocess.run([exe, "train-rep", str(ds), "-o", str(tmp_path / "bad"), "--preset", "tiny", *bad],
                            capture_output=True, text=True, timeout=600)

@@ -11,7 +11,7 @@ _EXPORTS: dict[str, str] = {
     "ContextKind": "tactilecli.policy.act.configuration",
     "Normalizer": "tactilecli.policy.act.processing",
     "PolicyConfig": "tactilecli.policy.act.configuration",
-    "TrainConfig": "tactilecli.policy.act.configuration",
+    "PolicyTrainConfig": "tactilecli.policy.act.configuration",
     "preset_config": "tactilecli.policy.act.configuration",
 }
 

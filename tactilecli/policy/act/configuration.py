@@ -3,9 +3,14 @@
 Three dataclasses, each validated in ``__post_init__`` with messages that name the field:
 
 - :class:`ACTConfig`   the model: shapes of the inputs, chunking, backbone, transformer, CVAE.
-- :class:`TrainConfig` the optimisation: batch 32, Adam lr 4e-4, weight decay 1e-4, 50 epochs,
-  80/20 split, augmentation strengths.
-- :class:`PolicyConfig` both, plus the context kind; this is what ``RUN/config.json`` holds.
+- :class:`PolicyTrainConfig` the optimisation: batch 32, Adam lr 4e-4, weight decay 1e-4, 50
+  epochs, 80/20 split, augmentation strengths.
+- :class:`PolicyConfig` both (sections ``model`` and ``train``), plus the context kind; this is
+  what ``RUN/config.json`` holds.
+
+``preset_config`` resolves a preset and ``section.field=value`` overrides (``model.dim=64``,
+``train.lr=1e-3``) through the shared :mod:`tactilecli.config`, as the representation's
+``resolve_config`` does.
 
 Presets (``PRESETS``): ``default`` (the configuration the speed goal of <= 20 ms per chunk is
 for), ``cpu`` (trains in minutes on a 2-core CPU), ``tiny`` (a smoke test: seconds on 2 cores,
@@ -16,11 +21,11 @@ used only by the training-throughput benchmark).
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass, field
 from enum import Enum
 from typing import Any
 
+from tactilecli.config import apply_overrides, flatten_overrides, from_dict, to_dict
 from tactilecli.errors import ConfigError
 
 __all__ = [
@@ -28,7 +33,7 @@ __all__ = [
     "ContextKind",
     "PRESETS",
     "PolicyConfig",
-    "TrainConfig",
+    "PolicyTrainConfig",
     "preset_config",
     "resolve_obs",
 ]
@@ -80,6 +85,47 @@ class ACTConfig:
     (context_dim,) and the object position (3,) in metres, scaled to [-1, 1].
     Output: a chunk of ``chunk_size`` actions (7 joint targets in rad + gripper width in m),
     scaled to [-1, 1].
+
+    Args:
+        state_dim: proprioception width: 7 joints + the gripper width.
+        action_dim: action width: 7 joint targets + the gripper width.
+        image_size: camera images as [H, W] pixels, each >= 32 (set from the dataset).
+        n_mics: microphones of the log-mel window (set from the dataset).
+        mel_bins: mel bands of the window (set from the dataset).
+        mel_frames: frames of the 1 s window (set from the dataset).
+        context_dim: width of the object context (0: no object embedding, context ``none``; set
+            from the context provider).
+        use_position: condition on the object position (set from the context kind).
+        use_vibro: add the online vibrotactile token.
+        obs: ``vision`` (both cameras, the paper's policy) or ``state`` (no cameras: the joints,
+            the gripper width and the TCP pose from forward kinematics).
+        tcp_dim: width of the TCP pose of the ``state`` observation (xyz + two rotation columns).
+        chunk_size: actions predicted per query (15 Hz control).
+        n_action_steps: actions of a chunk executed before the next query; <= ``chunk_size``.
+        temporal_ensemble_coeff: ACT's m in w_i = exp(-m i) (query every step and average the
+            overlapping chunks); null: off.
+        ensemble_window: steps (about 1 s at 15 Hz) an ensembled prediction stays in the average.
+        idle_window: leading chunk steps that must hold still for a chunk to count as idle.
+        backbone_widths: channels of the image ResNet's stages (trained from scratch, stride 32).
+        backbone_blocks: BasicBlocks per stage, as many as ``backbone_widths``.
+        backbone_stem: channels of the ResNet's stem.
+        vibro_widths: channels of the vibrotactile CNN's blocks (two 3x3 convs, 2x2 average pool).
+        vibro_dim: width of the vibrotactile token (D_vibro of the paper).
+        dim: transformer width; a multiple of ``n_heads``.
+        n_heads: attention heads.
+        ff_dim: feed-forward width.
+        n_encoder_layers: transformer encoder layers.
+        n_decoder_layers: transformer decoder layers; every layer is used (docs/policy.md,
+            tonyzhaozh/act#25).
+        dropout: transformer dropout, 0 <= p < 1.
+        pre_norm: pre-LayerNorm transformer layers (ACT's default is post-norm).
+        n_wrist_tokens: proprioception queries over the wrist-camera tokens.
+        n_object_tokens: object-position queries over the external-camera tokens.
+        position_frequencies: Fourier features per coordinate of the xyz embedding.
+        use_vae: train the CVAE encoder (ACT); off: a deterministic policy.
+        latent_dim: width of the CVAE latent.
+        n_vae_encoder_layers: layers of the CVAE encoder.
+        kl_weight: weight of the KL term of the loss.
     """
 
     # inputs
@@ -99,9 +145,9 @@ class ACTConfig:
     # chunking and execution (15 Hz control)
     chunk_size: int = 64
     n_action_steps: int = 32
-    temporal_ensemble_coeff: float | None = None  # ACT's m in w_i = exp(-m i); None = off
-    ensemble_window: int = 16  # steps (about 1 s at 15 Hz) an ensembled prediction stays in the average
-    idle_window: int = 32  # leading chunk steps that must hold still for an idle chunk
+    temporal_ensemble_coeff: float | None = None
+    ensemble_window: int = 16
+    idle_window: int = 32
     # image backbone: a ResNet trained from scratch (BasicBlocks, stride 32 overall)
     backbone_widths: tuple[int, ...] = (32, 64, 128, 256)
     backbone_blocks: tuple[int, ...] = (1, 1, 1, 1)
@@ -168,28 +214,55 @@ class ACTConfig:
 
 
 @dataclass
-class TrainConfig:
-    """Optimisation and augmentation (Appendix E)."""
+class PolicyTrainConfig:
+    """Optimisation and augmentation of ``train-policy`` (Appendix E); the ``train`` section.
+
+    (Named apart from the representation's :class:`tactilecli.train.config.TrainConfig`.)
+
+    Args:
+        batch_size: samples (steps with their action chunk) per batch.
+        lr: Adam learning rate.
+        weight_decay: Adam weight decay, >= 0.
+        epochs: passes over the training samples (or ``max_steps_per_epoch`` batches).
+        val_fraction: share of the episodes held out for validation (split by episode, so no
+            episode is in both); 0 < f < 1.
+        include_failed: train on segments the expert failed too (default: left out).
+        grad_clip: gradient-norm clip.
+        bf16: autocast the forward pass to bfloat16 on CPU.
+        max_steps_per_epoch: cap on the batches of an epoch (null: every training sample once).
+        color_jitter: brightness/contrast/saturation factors drawn in 1 +- this.
+        shift_px: random translation of each image by up to this many pixels (replicated border).
+        rotation_deg: random rotation of each image up to this many degrees (off: fixed cameras;
+            a shift keeps the object-in-image cue).
+        lr_schedule: ``cosine`` (decay to ``lr_min_fraction`` x lr over the run) or ``constant``.
+        lr_min_fraction: the cosine schedule's final fraction of ``lr``, 0 to 1.
+        image_noise_std: Gaussian noise on the [0, 1] images.
+        qpos_noise_std: Gaussian noise on the [-1, 1] scaled proprioception (and TCP pose).
+        position_noise_std: Gaussian noise on the [-1, 1] scaled object positions.
+        mel_stripes: SpecAugment-style stripes dropped per axis (time and frequency).
+        mel_stripe_width: the widest stripe, in bins or frames.
+        augment: apply the augmentations above (training only).
+    """
 
     batch_size: int = 32
     lr: float = 4e-4
     weight_decay: float = 1e-4
     epochs: int = 50
-    val_fraction: float = 0.2  # split by episode, so no episode is in both
-    include_failed: bool = False  # train on segments the expert failed too (default: left out)
+    val_fraction: float = 0.2
+    include_failed: bool = False
     grad_clip: float = 10.0
-    bf16: bool = False  # autocast the forward pass to bfloat16 on CPU
-    max_steps_per_epoch: int | None = None  # cap (None: every training sample once per epoch)
+    bf16: bool = False
+    max_steps_per_epoch: int | None = None
     # augmentation (training only)
-    color_jitter: float = 0.2  # brightness/contrast/saturation factor range 1 +- value
-    shift_px: int = 4  # random translation of each image by up to this many pixels (replicated border)
-    rotation_deg: float = 0.0  # random rotation (off: fixed cameras; a shift keeps the object-in-image cue)
-    lr_schedule: str = "cosine"  # "cosine" (decay to lr_min_fraction x lr over the run) or "constant"
+    color_jitter: float = 0.2
+    shift_px: int = 4
+    rotation_deg: float = 0.0
+    lr_schedule: str = "cosine"
     lr_min_fraction: float = 0.05
-    image_noise_std: float = 0.02  # on [0, 1] images
-    qpos_noise_std: float = 0.01  # on [-1, 1] scaled proprioception
-    position_noise_std: float = 0.01  # on [-1, 1] scaled object positions
-    mel_stripes: int = 2  # SpecAugment-style stripes dropped per axis (time and frequency)
+    image_noise_std: float = 0.02
+    qpos_noise_std: float = 0.01
+    position_noise_std: float = 0.01
+    mel_stripes: int = 2
     mel_stripe_width: int = 8
     augment: bool = True
 
@@ -214,36 +287,30 @@ class TrainConfig:
 
 @dataclass
 class PolicyConfig:
-    """Everything a run needs; saved resolved as ``RUN/config.json``."""
+    """Everything a run needs; saved resolved as ``RUN/config.json`` (its ``policy`` object).
+
+    Args:
+        context: the object context the policy is conditioned on (:class:`ContextKind`).
+        preset: the preset the run was resolved from.
+        seed: seed of the validation split, the initialisation and the augmentation.
+        model: the ACT model (:class:`ACTConfig`), overrides ``model.FIELD=VALUE``.
+        train: the optimisation (:class:`PolicyTrainConfig`), overrides ``train.FIELD=VALUE``.
+    """
 
     context: ContextKind = ContextKind.tactile
     preset: str = "default"
     seed: int = 0
     model: ACTConfig = field(default_factory=ACTConfig)
-    train: TrainConfig = field(default_factory=TrainConfig)
+    train: PolicyTrainConfig = field(default_factory=PolicyTrainConfig)
 
     def to_dict(self) -> dict[str, Any]:
-        doc = dataclasses.asdict(self)
-        doc["context"] = self.context.value
-        doc["model"]["image_size"] = list(self.model.image_size)
-        for key in ("backbone_widths", "backbone_blocks", "vibro_widths"):
-            doc["model"][key] = list(doc["model"][key])
-        return doc
+        return to_dict(self)  # type: ignore[no-any-return]
 
     @classmethod
     def from_dict(cls, doc: dict[str, Any], *, source: str = "config") -> PolicyConfig:
-        try:
-            context = ContextKind(doc.get("context", "tactile"))
-        except ValueError:
-            choices = ", ".join(k.value for k in ContextKind)
-            raise ConfigError(f"{source}: context={doc.get('context')!r}: expected one of {choices}") from None
-        try:
-            model = ACTConfig(**doc.get("model", {}))
-            train = TrainConfig(**doc.get("train", {}))
-        except TypeError as exc:
-            raise ConfigError(f"{source}: {exc}: unknown or missing configuration field") from exc
-        return cls(context=context, preset=str(doc.get("preset", "default")), seed=int(doc.get("seed", 0)),
-                   model=model, train=train)
+        """The inverse of :meth:`to_dict`; a missing field takes its default, an unknown one (or
+        a value of the wrong type) is one ConfigError line naming ``source``."""
+        return from_dict(cls, doc, source=source)
 
 
 #: Overrides per preset, applied on top of the dataclass defaults.
@@ -292,11 +359,11 @@ PRESETS: dict[str, dict[str, dict[str, Any]]] = {
 OBS_KINDS: tuple[str, ...] = ("vision", "state")
 
 
-def resolve_obs(preset: str, obs: str | None, overrides: dict[str, dict[str, Any]] | None) -> tuple[str, dict[str, dict[str, Any]]]:
+def resolve_obs(preset: str, obs: str | None, overrides: dict[str, Any] | None) -> tuple[str, dict[str, Any]]:
     """``--obs`` on top of ``--preset``: ``state`` turns the default ``cpu`` preset into the
     ``state`` preset and sets ``model.obs`` for any other; ``vision`` with the ``state`` preset is
-    a contradiction. Returns (preset, overrides)."""
-    out = {k: dict(v) for k, v in (overrides or {}).items()}
+    a contradiction. Returns (preset, overrides as dotted keys, :func:`tactilecli.config.flatten_overrides`)."""
+    out = flatten_overrides(overrides)
     if obs is None:
         return preset, out
     if obs not in OBS_KINDS:
@@ -305,7 +372,7 @@ def resolve_obs(preset: str, obs: str | None, overrides: dict[str, dict[str, Any
         raise ConfigError("--obs vision with --preset state: the state preset has no cameras; pick a vision preset")
     if obs == "state" and preset == "cpu":
         preset = "state"
-    out.setdefault("model", {})["obs"] = obs
+    out["model.obs"] = obs
     return preset, out
 
 
@@ -314,13 +381,14 @@ def preset_config(
     *,
     context: ContextKind | str,
     seed: int = 0,
-    overrides: dict[str, dict[str, Any]] | None = None,
+    overrides: dict[str, Any] | None = None,
     data: dict[str, Any] | None = None,
 ) -> PolicyConfig:
     """Resolve a preset, data-derived shapes (``data``: model fields) and user overrides.
 
-    ``overrides`` is ``{"model": {...}, "train": {...}}``; an unknown section or field is a
-    :class:`ConfigError` naming it.
+    ``overrides`` are ``section.field=value`` keys (``{"model.dim": 64, "train.lr": 1e-3}``;
+    section mappings ``{"model": {...}, "train": {...}}`` work too); an unknown section or field,
+    or a value of the wrong type, is one :class:`ConfigError` line naming it.
     """
     if preset not in PRESETS:
         raise ConfigError(f"--preset {preset!r}: expected one of {', '.join(PRESETS)}")
@@ -329,19 +397,8 @@ def preset_config(
     except ValueError:
         choices = "|".join(k.value for k in ContextKind)
         raise ConfigError(f"--context {context!r}: expected one of {choices}") from None
-    model_kw: dict[str, Any] = dict(PRESETS[preset]["model"])
-    train_kw: dict[str, Any] = dict(PRESETS[preset]["train"])
-    model_kw.update(data or {})
-    model_fields = {f.name for f in dataclasses.fields(ACTConfig)}
-    train_fields = {f.name for f in dataclasses.fields(TrainConfig)}
-    for section, values in (overrides or {}).items():
-        if section not in ("model", "train"):
-            raise ConfigError(f"policy overrides: section {section!r}: expected 'model' or 'train'")
-        known = model_fields if section == "model" else train_fields
-        for key in values:
-            if key not in known:
-                raise ConfigError(f"policy overrides: {section}.{key}: unknown field (known: {', '.join(sorted(known))})")
-        (model_kw if section == "model" else train_kw).update(values)
-    model_kw["use_position"] = kind.uses_position
-    return PolicyConfig(context=kind, preset=preset, seed=seed, model=ACTConfig(**model_kw),
-                        train=TrainConfig(**train_kw))
+    spec: dict[str, dict[str, Any]] = {"model": {**PRESETS[preset]["model"], **(data or {})},
+                                       "train": dict(PRESETS[preset]["train"])}
+    apply_overrides(PolicyConfig, spec, overrides)
+    spec["model"]["use_position"] = kind.uses_position
+    return from_dict(PolicyConfig, {"context": kind, "preset": preset, "seed": seed, **spec})

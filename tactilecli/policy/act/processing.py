@@ -19,7 +19,7 @@ import torch
 import torch.nn.functional as F
 
 from tactilecli.errors import ModelError
-from tactilecli.policy.act.configuration import TrainConfig
+from tactilecli.policy.act.configuration import PolicyTrainConfig
 
 __all__ = ["Normalizer", "augment_batch", "images_to_tensor", "make_batch"]
 
@@ -169,7 +169,7 @@ def _drop_stripes(mel: torch.Tensor, n: int, width: int, g: torch.Generator) -> 
     return mel
 
 
-def augment_batch(batch: dict[str, torch.Tensor], cfg: TrainConfig, g: torch.Generator) -> dict[str, torch.Tensor]:
+def augment_batch(batch: dict[str, torch.Tensor], cfg: PolicyTrainConfig, g: torch.Generator) -> dict[str, torch.Tensor]:
     """Apply the training augmentations in place of the batch's observation tensors."""
     if not cfg.augment:
         return batch
