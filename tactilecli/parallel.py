@@ -76,7 +76,7 @@ def _sigint_blocked() -> Iterator[None]:
 class _Pool(ProcessPoolExecutor):
     """Spawns its workers (on submit) with SIGINT blocked."""
 
-    def submit(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> Future[Any]:  # type: ignore[override]
+    def submit(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> Future[Any]:
         with _sigint_blocked():
             return super().submit(fn, *args, **kwargs)
 

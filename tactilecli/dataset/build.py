@@ -19,6 +19,7 @@ import json
 import os
 import shutil
 import time
+from collections.abc import Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, wait
 from dataclasses import asdict
 from pathlib import Path
@@ -148,7 +149,7 @@ def _raise(result: dict[str, Any]) -> None:
 
 
 def ingest(
-    inputs: list[str | Path] | tuple[str | Path, ...],
+    inputs: Sequence[str | Path],
     out: str | Path,
     *,
     jobs: int = 1,
@@ -399,7 +400,7 @@ class _Assembler:
         has_train = any(s["split"] == "train" for s in self.sources)
         bucket = self.moments_train if has_train else self.moments_all
         stats: dict[str, Any] = {
-            name: (bucket[name] or Moments(1 if name == "mel" else (6 if name == "wrench" else 3))).to_json(
+            name: (bucket[name] or Moments(1 if name == "mel" else (6 if name == "wrench" else 3))).to_dict(
                 scalar=(name == "mel"))
             for name in ("mel", "wrench", "velocity")
         }

@@ -27,7 +27,7 @@ carry their randomised parameters and ``duration_s``.
 from __future__ import annotations
 
 import json
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -85,7 +85,7 @@ class Schedule:
                            "procedures": [{"ep": p.ep, "index": p.index, "params": dict(p.params)}
                                           for p in self.procedures]}, sort_keys=True)
 
-    def __iter__(self):  # type: ignore[no-untyped-def]
+    def __iter__(self) -> Iterator[Procedure]:
         return iter(self.procedures)
 
     def __len__(self) -> int:

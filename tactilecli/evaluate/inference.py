@@ -70,7 +70,7 @@ def _ep_mask_fn(ep_idx: list[int] | None):  # noqa: ANN202 - small closure
     return fn
 
 
-def _eval_opts(lr: LoadedRun) -> dict[str, int]:
+def _eval_opts(lr: LoadedRun) -> dict[str, Any]:
     t = lr.config["training"]
     return {"eval_batch": int(t.get("eval_batch", 8)), "chunk": int(t.get("chunk", 512))}
 
@@ -129,7 +129,7 @@ def _vocab_anchors(lr: LoadedRun, vocab: Vocabulary) -> dict[str, tuple[list[str
     return out
 
 
-def _decode_preds(lr: LoadedRun, pred: Predictions, index: TrialIndex, vocab: Vocabulary | None,
+def _decode_preds(pred: Predictions, index: TrialIndex,
                   cand: dict[str, tuple[list[str], list[str], np.ndarray]] | None) -> tuple[list[dict[str, Any]], dict[str, Any]]:
     trials: list[dict[str, Any]] = [{"trial_id": t} for t in index.trial_ids]
     acc: dict[str, Any] = {}
@@ -196,7 +196,7 @@ def decode(
         return _stream(lr, index, voc, cand, split, every_s, ep_idx)
     pred = predict(lr.model, index, lr.norm, mask_fn=_ep_mask_fn(ep_idx), seed=int(lr.config.get("seed", 0)),
                    **_eval_opts(lr))
-    trials, summary = _decode_preds(lr, pred, index, voc, cand)
+    trials, summary = _decode_preds(pred, index, cand)
     doc = {"kind": "decode", "vocab": voc.name, "split": split, "eps": eps, "n_trials": len(index),
            **summary, "trials": trials}
     suffix = f"-{'+'.join(eps)}" if eps else ""
@@ -213,7 +213,7 @@ def _stream(lr: LoadedRun, index: TrialIndex, voc: Vocabulary, cand: Any, split:
     mean_full = float(last_end.mean())
     points = []
     for t, pred in zip(times, preds):
-        _, summary = _decode_preds(lr, pred, index, voc, cand)
+        _, summary = _decode_preds(pred, index, cand)
         elapsed = float(np.minimum(t, last_end).mean())
         points.append({"t_s": round(float(t), 3), "fraction": round(elapsed / mean_full, 6), **summary})
     doc = {"kind": "stream", "split": split, "vocab": voc.name, "every_s": every_s, "eps": None if ep_idx is None
@@ -244,6 +244,7 @@ def embed(run: LoadedRun | str | os.PathLike[str], dataset: Dataset | str | os.P
     for j in range(len(index)):
         toks = []
         if pred.idx is not None:
+            assert pred.ok is not None and pred.scores is not None  # set with idx (top-K)
             t = int(pred.n_windows[j])
             for r, (p, ok, sc) in enumerate(zip(pred.idx[j], pred.ok[j], pred.scores[j])):
                 if not ok:

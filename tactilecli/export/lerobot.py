@@ -166,7 +166,7 @@ def _demo_source(path: Path, manifest: Mapping[str, Any]) -> _Source:
     episodes = []
     for row in seg.itertuples(index=False):
         first, n = int(row.first_step), int(row.n_steps)
-        cols = {c: getattr(row, c) if c in seg.columns else None for c in DEMO_EPISODE_COLUMNS}
+        cols: dict[str, Any] = {c: getattr(row, c) if c in seg.columns else None for c in DEMO_EPISODE_COLUMNS}
         for c in ("object_x", "object_y", "object_z"):
             cols[c] = float(cols[c])
         cols["expert_success"] = bool(cols["expert_success"]) if cols["expert_success"] is not None else True
@@ -187,7 +187,7 @@ def _exploration_source(path: Path) -> _Source:
     ds = open_dataset(path)
     hop = float(ds.manifest.get("hop_s", 0.25))
     win = ds.windows
-    features = {
+    features: dict[str, dict[str, Any]] = {
         "observation.wrench": {"dtype": "float32", "shape": list(ds.wrench.shape[1:]),
                                "names": ["sample", "axis"]},
         "observation.velocity": {"dtype": "float32", "shape": list(ds.velocity.shape[1:]),
@@ -563,8 +563,8 @@ def export_lerobot(dataset: str | os.PathLike[str], out: str | os.PathLike[str],
             if on_progress:
                 on_progress(e + 1, len(src.episodes), f"episode {e}")
         data.close()
-        for v in videos.values():
-            v.close()
+        for video in videos.values():
+            video.close()
         features.update(cam_feature)
         if not images:
             for key in src.cameras:
@@ -658,10 +658,13 @@ class _VideoReader:
             try:
                 with av.open(str(path)) as container:
                     stream = container.streams.video[0]
+                    time_base = stream.time_base
+                    if time_base is None:
+                        raise DatasetError(f"{path}: the video stream has no time base")
                     for frame in container.decode(stream):
                         if frame.pts is None:
                             continue
-                        n = int(round(float(frame.pts * stream.time_base) * self.fps))
+                        n = int(round(float(frame.pts * time_base) * self.fps))
                         row = want.get(n)
                         if row is not None:
                             img = frame.to_ndarray(format="rgb24")

@@ -55,6 +55,8 @@ class Output:
 
 
 class TactileRepModel(nn.Module):
+    text_proj: torch.Tensor  # a buffer (register_buffer in __init__)
+
     def __init__(self, config: ModelConfig) -> None:
         super().__init__()
         self.config = c = config
