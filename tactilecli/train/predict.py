@@ -11,8 +11,7 @@ import torch
 
 from tactilecli.labels import AXES
 from tactilecli.models import TactileRepModel
-from tactilecli.features.normalizer import Normalizer
-from tactilecli.train.data import TrialIndex, collate
+from tactilecli.train.data import Normaliser, TrialIndex, collate
 
 __all__ = ["Predictions", "accuracy", "classify", "predict", "predict_prefixes"]
 
@@ -40,7 +39,7 @@ class Predictions:
 def predict(
     model: TactileRepModel,
     index: TrialIndex,
-    norm: Normalizer,
+    norm: Normaliser,
     positions: Sequence[int] | None = None,
     *,
     eval_batch: int = 8,
@@ -105,7 +104,7 @@ def accuracy(labels: np.ndarray, predicted: dict[str, np.ndarray]) -> dict[str, 
 def predict_prefixes(
     model: TactileRepModel,
     index: TrialIndex,
-    norm: Normalizer,
+    norm: Normaliser,
     times: Sequence[float],
     *,
     eval_batch: int = 8,
