@@ -9,7 +9,7 @@ from typing import Annotated, Any
 
 import typer
 
-from tactilecli.cli._common import LazyBar, cli_command, console, emit_json, progress_bar
+from tactilecli.cli._common import LazyBar, choice_enum, cli_command, console, emit_json, progress_bar
 from tactilecli.errors import ConfigError
 from tactilecli.policy.act.configuration import PRESETS, ContextKind
 from tactilecli.config import parse_sets
@@ -24,7 +24,7 @@ class ObjectSplit(str, Enum):
 
 
 #: The policy presets as a choice, so that a wrong one is a usage error listing them.
-Preset = Enum("Preset", {name.replace("-", "_"): name for name in PRESETS}, type=str)  # type: ignore[misc]
+Preset: Any = choice_enum("Preset", PRESETS)
 
 #: The task scenes (tactilecli.scenes.tasks.TASKS, written out: that module loads the simulator).
 TASK_HELP = "Task scene: rearrange | rearrange-coffee | pour | open-box."
@@ -61,12 +61,13 @@ def _train_overrides(epochs: int | None, batch_size: int | None, vibro: bool | N
     return out
 
 
+@cli_command
 def train_policy_cmd(
     dataset: Annotated[Path, typer.Argument(help="Demonstration dataset (tactilecli ingest-demos).")],
     context: Annotated[ContextKind, typer.Option("--context", help="Object context the policy is conditioned on.")],
     out: Annotated[Path, typer.Option("--out", "-o", help="Run folder to create (or resume).")],
     rep: Annotated[Path | None, typer.Option("--rep", help="Representation run (train-rep) that gives the context.")] = None,
-    preset: Annotated[Preset, typer.Option("--preset", help=PRESET_HELP)] = Preset("cpu"),  # type: ignore[valid-type]
+    preset: Annotated[Preset, typer.Option("--preset", help=PRESET_HELP)] = Preset.cpu,
     epochs: Annotated[int | None, typer.Option("--epochs", min=1, help="Override the preset's epochs.")] = None,
     batch_size: Annotated[int | None, typer.Option("--batch-size", min=1, help="Override the batch size (32).")] = None,
     vibro: Annotated[bool | None, typer.Option("--vibro/--no-vibro", help="Use the online vibrotactile token (vision + tactile; default: the preset's, off for --obs state).")] = None,
@@ -80,7 +81,7 @@ def train_policy_cmd(
     """Train the context-aware ACT policy on demonstrations."""
     from tactilecli.policy import train_policy
 
-    preset = preset.value  # type: ignore[attr-defined]
+    preset = preset.value
     with ExitStack() as stack:  # the bar opens at the first step, with the run's total steps
         metrics = train_policy(dataset, out, context=context, rep=rep, preset=preset, seed=seed, obs=obs,
                                overrides=_train_overrides(epochs, batch_size, vibro, bf16, sets), resume=resume,
@@ -97,6 +98,7 @@ def train_policy_cmd(
         emit_json(metrics)
 
 
+@cli_command
 def evaluate_policy_cmd(
     run: Annotated[Path, typer.Argument(help="Policy run (train-policy --out).")],
     task: Annotated[str, typer.Argument(help=TASK_HELP)],
@@ -130,6 +132,7 @@ def evaluate_policy_cmd(
         emit_json(doc)
 
 
+@cli_command
 def policy_experiment_cmd(
     task: Annotated[str, typer.Argument(help=TASK_HELP)],
     dataset: Annotated[Path, typer.Argument(help="Demonstration dataset (tactilecli ingest-demos).")],
@@ -137,7 +140,7 @@ def policy_experiment_cmd(
     out: Annotated[Path, typer.Option("--out", "-o", help="Experiment folder (experiment.json, table.md, runs/).")],
     rep: Annotated[Path | None, typer.Option("--rep", help="Representation run for tactile/text contexts.")] = None,
     ce_rep: Annotated[Path | None, typer.Option("--ce-rep", help="CE-baseline run: adds the one-hot configuration.")] = None,
-    preset: Annotated[Preset, typer.Option("--preset", help=PRESET_HELP)] = Preset("cpu"),  # type: ignore[valid-type]
+    preset: Annotated[Preset, typer.Option("--preset", help=PRESET_HELP)] = Preset.cpu,
     episodes: Annotated[int, typer.Option("--episodes", min=1, help="Evaluation episodes per run and object set.")] = 30,
     epochs: Annotated[int | None, typer.Option("--epochs", min=1, help="Override the preset's epochs.")] = None,
     variants: Annotated[str | None, typer.Option("--variants", help="Comma-separated subset of the configurations.")] = None,
@@ -153,7 +156,7 @@ def policy_experiment_cmd(
     if epochs:
         overrides["train.epochs"] = epochs
     names = [v.strip() for v in variants.split(",") if v.strip()] if variants else None
-    with progress_bar("policy-experiment", None) as advance:
+    with progress_bar("policy-experiment", None, disable=json_out) as advance:
         doc = run_policy_experiment(task, dataset, out, seeds=seed_list, rep=rep, ce_rep=ce_rep, preset=preset.value,
                                     episodes=episodes, overrides=overrides or None, variants=names, obs=obs,
                                     on_progress=lambda done, total, status: advance(1, status=status))
@@ -164,6 +167,6 @@ def policy_experiment_cmd(
 
 
 def register(app: typer.Typer, groups: dict[str, typer.Typer]) -> None:
-    app.command("train-policy")(cli_command(train_policy_cmd))
-    app.command("evaluate-policy")(cli_command(evaluate_policy_cmd))
-    app.command("policy-experiment")(cli_command(policy_experiment_cmd))
+    app.command("train-policy")(train_policy_cmd)
+    app.command("evaluate-policy")(evaluate_policy_cmd)
+    app.command("policy-experiment")(policy_experiment_cmd)
