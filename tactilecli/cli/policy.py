@@ -10,7 +10,6 @@ from typing import Annotated, Any
 import typer
 
 from tactilecli.cli._common import LazyBar, choice_enum, cli_command, console, emit_json, progress_bar
-from tactilecli.errors import ConfigError
 from tactilecli.policy.act.configuration import PRESETS, ContextKind
 from tactilecli.config import parse_sets
 from tactilecli.seeds import parse_seeds

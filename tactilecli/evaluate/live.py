@@ -184,9 +184,9 @@ class LiveDecoder:
         wr = self._series(self._wrench, times)
         ve = self._series(self._vel, times)
         batch = {
-            "mel": torch.from_numpy((mel - norm.mel_mean) / norm.mel_std),
-            "wrench": torch.from_numpy((wr[None] - norm.wrench_mean) / norm.wrench_std),
-            "velocity": torch.from_numpy((ve[None] - norm.velocity_mean) / norm.velocity_std),
+            "mel": torch.from_numpy(norm.standardize("mel", mel)),
+            "wrench": torch.from_numpy(norm.standardize("wrench", wr[None])),
+            "velocity": torch.from_numpy(norm.standardize("velocity", ve[None])),
         }
         centre = end_ns - (n_audio * _NS // (2 * self._rate()))
         ep = -1

@@ -54,18 +54,19 @@ def _series_stats(x: np.ndarray) -> np.ndarray:
 
 def trial_features(ds: Dataset, trial_ids: list[str]) -> dict[str, np.ndarray]:
     """Fixed per-trial features ``{set: (n_trials, n_features)}`` (float64), see the module docstring."""
-    from tactilecli.train.data import Normaliser, build_index
+    from tactilecli.features.normalizer import Normalizer
+    from tactilecli.train.data import build_index
 
     index = build_index(ds, trial_ids)
-    norm = Normaliser.from_stats(ds.stats, where=str(ds.path / "stats.json"))
+    norm = Normalizer.from_stats(ds.stats, where=str(ds.path / "stats.json"))
     n_mics, n_mels = int(ds.mel.shape[1]), int(ds.mel.shape[2])
     shapes = {"vibro_max": (n_mics, n_mels), "vibro_mean": (n_mics, n_mels), "force": (18,), "velocity": (9,)}
     out = {k: np.zeros((len(index), _N_EP, int(np.prod(s))), dtype=np.float64) for k, s in shapes.items()}
     for i, (rows, eps) in enumerate(zip(index.rows, index.ep)):
         lo, hi = int(rows.min()), int(rows.max()) + 1  # a trial's rows are one contiguous run
         mel = np.asarray(ds.mel[lo:hi], dtype=np.float32)[rows - lo]
-        wrench = (np.asarray(ds.wrench[lo:hi], dtype=np.float32)[rows - lo] - norm.wrench_mean) / norm.wrench_std
-        vel = (np.asarray(ds.velocity[lo:hi], dtype=np.float32)[rows - lo] - norm.velocity_mean) / norm.velocity_std
+        wrench = norm.standardize("wrench", np.asarray(ds.wrench[lo:hi], dtype=np.float32)[rows - lo])
+        vel = norm.standardize("velocity", np.asarray(ds.velocity[lo:hi], dtype=np.float32)[rows - lo])
         band_max = mel.max(axis=3)  # (w, mics, mels)
         band_mean = mel.mean(axis=3)
         for e in range(_N_EP):

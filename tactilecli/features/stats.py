@@ -77,7 +77,7 @@ class Moments:
             return np.ones(self.channels)
         return np.sqrt(self.m2 / self.count)
 
-    def to_json(self, *, scalar: bool = False) -> dict[str, Any]:
+    def to_dict(self, *, scalar: bool = False) -> dict[str, Any]:
         if self.count == 0:
             mean, std = np.zeros(self.channels), np.ones(self.channels)
         else:

@@ -29,7 +29,7 @@ from tactilecli.errors import ModelError
 from tactilecli.jsonio import atomic_path, read_json, write_json
 from tactilecli.policy.act.configuration import PolicyConfig
 from tactilecli.policy.act.modeling import ContextACT
-from tactilecli.policy.act.processing import Normalizer
+from tactilecli.features.normalizer import Normalizer
 
 __all__ = [
     "LoadedPolicy",

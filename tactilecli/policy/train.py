@@ -30,7 +30,8 @@ from tactilecli.errors import ConfigError, ModelError
 from tactilecli.jsonio import read_json, write_json
 from tactilecli.policy.act.configuration import ContextKind, PolicyConfig, preset_config, resolve_obs
 from tactilecli.policy.act.modeling import ContextACT
-from tactilecli.policy.act.processing import Normalizer, augment_batch, make_batch
+from tactilecli.features.normalizer import Normalizer
+from tactilecli.policy.act.processing import augment_batch, make_batch
 from tactilecli.policy.checkpoint import (
     load_anchors,
     load_checkpoint,

@@ -114,10 +114,10 @@ class Vocabulary:
 
     def digest(self) -> str:
         """A short hash of the vocabulary's content (for caches and run configs)."""
-        blob = json.dumps(self.to_json(), sort_keys=True).encode()
+        blob = json.dumps(self.to_dict(), sort_keys=True).encode()
         return hashlib.sha256(blob).hexdigest()[:16]
 
-    def to_json(self) -> dict[str, dict[str, list[str]]]:
+    def to_dict(self) -> dict[str, dict[str, list[str]]]:
         return {a: {c: list(ps) for c, ps in classes.items()} for a, classes in self.prompts.items()}
 
 
@@ -196,7 +196,7 @@ def load_vocab(path: str | Path) -> Vocabulary:
     table = _check_table(str(path), doc["prompts"])
     merged: dict[str, dict[str, list[str]]] = {a: {} for a in AXES}
     if base_name != "none":
-        for a, cl in BUILTIN_VOCABS[base_name].to_json().items():
+        for a, cl in BUILTIN_VOCABS[base_name].to_dict().items():
             merged[a] = {c: list(ps) for c, ps in cl.items()}
     for a, cl in table.items():
         for c, ps in cl.items():

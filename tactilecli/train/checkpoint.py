@@ -19,7 +19,7 @@ from tactilecli.errors import ModelError
 from tactilecli.jsonio import write_json
 from tactilecli.labels import AXES
 from tactilecli.models import ModelConfig, TactileRepModel
-from tactilecli.train.data import Normaliser
+from tactilecli.features.normalizer import Normalizer
 
 __all__ = [
     "LoadedRun",
@@ -115,7 +115,7 @@ class LoadedRun:
     path: Path
     config: dict[str, Any]
     model: TactileRepModel
-    norm: Normaliser
+    norm: Normalizer
     #: training anchors per axis in the object space: (C_axis, d_obj), class order of AXIS_CLASSES
     anchors: dict[str, torch.Tensor]
 
@@ -147,5 +147,5 @@ def load_run(run: str | os.PathLike[str]) -> LoadedRun:
         if key not in text:
             raise ModelError(f"{path / 'anchors.safetensors'}: no tensor {key!r}")
         anchors[axis] = model.anchor_space(text[key])
-    norm = Normaliser.from_stats(config["data"]["stats"], where=str(path / "config.json"))
+    norm = Normalizer.from_stats(config["data"]["stats"], where=str(path / "config.json"))
     return LoadedRun(path, config, model, norm, anchors)

@@ -12,58 +12,18 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 import torch
 
 from tactilecli.dataset import Dataset
 from tactilecli.errors import DatasetError
+from tactilecli.features.normalizer import Normalizer
 from tactilecli.labels import AXES, AXIS_CLASSES, EP_ORDER
 
-__all__ = ["Normaliser", "TrialIndex", "build_index", "collate", "stratified_split"]
+__all__ = ["TrialIndex", "build_index", "collate", "stratified_split"]
 
 _EP_INDEX = {ep.value: i for i, ep in enumerate(EP_ORDER)}
-
-
-@dataclass
-class Normaliser:
-    """Per-array normalisation ``(x - mean) / std``; mel scalar, wrench (6,), velocity (3,)."""
-
-    mel_mean: float
-    mel_std: float
-    wrench_mean: np.ndarray
-    wrench_std: np.ndarray
-    velocity_mean: np.ndarray
-    velocity_std: np.ndarray
-
-    @classmethod
-    def from_stats(cls, stats: dict[str, Any], where: str = "stats.json") -> Normaliser:
-        try:
-            out = cls(
-                float(stats["mel"]["mean"]),
-                float(stats["mel"]["std"]),
-                np.asarray(stats["wrench"]["mean"], dtype=np.float32).reshape(6),
-                np.asarray(stats["wrench"]["std"], dtype=np.float32).reshape(6),
-                np.asarray(stats["velocity"]["mean"], dtype=np.float32).reshape(3),
-                np.asarray(stats["velocity"]["std"], dtype=np.float32).reshape(3),
-            )
-        except (KeyError, TypeError, ValueError) as exc:
-            raise DatasetError(
-                f"{where}: expected mel {{mean, std}}, wrench {{mean[6], std[6]}}, velocity {{mean[3], std[3]}} ({exc})"
-            ) from exc
-        # A constant channel (std 0) is centred, not divided by zero.
-        out.mel_std = out.mel_std if out.mel_std > 1e-6 else 1.0
-        out.wrench_std = np.where(out.wrench_std > 1e-6, out.wrench_std, 1.0).astype(np.float32)
-        out.velocity_std = np.where(out.velocity_std > 1e-6, out.velocity_std, 1.0).astype(np.float32)
-        return out
-
-    def to_json(self) -> dict[str, Any]:
-        return {
-            "mel": {"mean": self.mel_mean, "std": self.mel_std},
-            "wrench": {"mean": self.wrench_mean.tolist(), "std": self.wrench_std.tolist()},
-            "velocity": {"mean": self.velocity_mean.tolist(), "std": self.velocity_std.tolist()},
-        }
 
 
 @dataclass
@@ -192,7 +152,7 @@ def _sample_windows(ep: np.ndarray, per_ep: int, generator: torch.Generator | No
 def collate(
     index: TrialIndex,
     positions: Sequence[int],
-    norm: Normaliser,
+    norm: Normalizer,
     *,
     augment: bool = False,
     noise_sigma: float = 0.02,
@@ -213,9 +173,9 @@ def collate(
     b, t = len(rows), max(lengths)
     flat = np.concatenate(rows)
     # contiguous runs read fastest from the memmaps; a trial's rows are increasing
-    mel = (np.asarray(ds.mel[flat], dtype=np.float32) - norm.mel_mean) / norm.mel_std
-    wrench = (np.asarray(ds.wrench[flat], dtype=np.float32) - norm.wrench_mean) / norm.wrench_std
-    vel = (np.asarray(ds.velocity[flat], dtype=np.float32) - norm.velocity_mean) / norm.velocity_std
+    mel = norm.standardize("mel", np.asarray(ds.mel[flat], dtype=np.float32))
+    wrench = norm.standardize("wrench", np.asarray(ds.wrench[flat], dtype=np.float32))
+    vel = norm.standardize("velocity", np.asarray(ds.velocity[flat], dtype=np.float32))
     win_trial = np.repeat(np.arange(b), lengths)
     win_pos = np.concatenate([np.arange(n) for n in lengths])
     valid = np.zeros((b, t), dtype=bool)

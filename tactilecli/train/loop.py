@@ -31,7 +31,8 @@ from tactilecli.progress import ProgressFn
 from tactilecli.text import TRAINING_PROMPTS, embed_texts, model_id
 from tactilecli.train.checkpoint import RUN_FORMAT, load_state, save_state, write_tensors
 from tactilecli.train.config import resolve_config
-from tactilecli.train.data import Normaliser, build_index, collate, stratified_split
+from tactilecli.features.normalizer import Normalizer
+from tactilecli.train.data import build_index, collate, stratified_split
 from tactilecli.train.predict import accuracy, classify, predict
 
 __all__ = ["ProgressFn", "class_anchor_texts", "train_rep"]
@@ -108,7 +109,7 @@ def train_rep(
     tr_pos, va_pos = stratified_split(full.config_keys(), tcfg.val_fraction, seed)
     if len(tr_pos) < 2:
         raise DatasetError(f"{ds.path}: {len(tr_pos)} training trial(s) after the split (expected at least 2)")
-    norm = Normaliser.from_stats(ds.stats, where=str(ds.path / "stats.json"))
+    norm = Normalizer.from_stats(ds.stats, where=str(ds.path / "stats.json"))
     anchors_text = class_anchor_texts()
 
     config = {
@@ -123,7 +124,7 @@ def train_rep(
             "train_trials": [full.trial_ids[i] for i in tr_pos],
             "val_trials": [full.trial_ids[i] for i in va_pos],
             "n_mics": ds.n_mics,
-            "stats": norm.to_json(),
+            "stats": norm.to_dict(),
         },
         "anchors": {"text_model": model_id(), "prompts": TRAINING_PROMPTS, "combine": "mean of unit prompt embeddings",
                     "projection": f"fixed semi-orthogonal 384->{mcfg.d_obj}, seed {mcfg.text_proj_seed}"},

@@ -11,7 +11,8 @@ import torch
 
 from tactilecli.labels import AXES
 from tactilecli.models import TactileRepModel
-from tactilecli.train.data import Normaliser, TrialIndex, collate
+from tactilecli.features.normalizer import Normalizer
+from tactilecli.train.data import TrialIndex, collate
 
 __all__ = ["Predictions", "accuracy", "classify", "predict", "predict_prefixes"]
 
@@ -39,7 +40,7 @@ class Predictions:
 def predict(
     model: TactileRepModel,
     index: TrialIndex,
-    norm: Normaliser,
+    norm: Normalizer,
     positions: Sequence[int] | None = None,
     *,
     eval_batch: int = 8,
@@ -104,7 +105,7 @@ def accuracy(labels: np.ndarray, predicted: dict[str, np.ndarray]) -> dict[str, 
 def predict_prefixes(
     model: TactileRepModel,
     index: TrialIndex,
-    norm: Normaliser,
+    norm: Normalizer,
     times: Sequence[float],
     *,
     eval_batch: int = 8,

@@ -20,7 +20,7 @@ def test_merge_equals_whole(sizes: list[int], seed: int) -> None:
     for p in parts:
         m.update(p, axis=-1)
     if whole.shape[0] == 0:
-        assert m.count == 0 and m.to_json()["std"] == [1.0] * 6
+        assert m.count == 0 and m.to_dict()["std"] == [1.0] * 6
         return
     np.testing.assert_allclose(m.mean, whole.reshape(-1, 6).mean(0), rtol=1e-9, atol=1e-9)
     np.testing.assert_allclose(m.std, whole.reshape(-1, 6).std(0), rtol=1e-9, atol=1e-9)
@@ -38,7 +38,7 @@ def test_scalar_and_normalise_round_trip() -> None:
     mel = rng.normal(-40, 12, (5, 2, 64, 69)).astype(np.float32)
     m = Moments(1)
     m.update(mel)
-    stats = m.to_json(scalar=True)
+    stats = m.to_dict(scalar=True)
     assert abs(stats["mean"] - mel.mean()) < 1e-3 and abs(stats["std"] - mel.std()) < 1e-3
     z = normalise(mel, stats, channel_axis=None)
     assert abs(float(z.mean())) < 1e-4 and abs(float(z.std()) - 1) < 1e-4
@@ -46,7 +46,7 @@ def test_scalar_and_normalise_round_trip() -> None:
     w = rng.normal(0, [1, 2, 3, 4, 5, 6], (100, 50, 6))
     mw = Moments(6)
     mw.update(w, axis=-1)
-    t = normalise(torch.from_numpy(w).float(), mw.to_json())
+    t = normalise(torch.from_numpy(w).float(), mw.to_dict())
     assert isinstance(t, torch.Tensor) and t.dtype == torch.float32
     np.testing.assert_allclose(t.reshape(-1, 6).std(0).numpy(), 1.0, atol=1e-3)
 
@@ -54,5 +54,5 @@ def test_scalar_and_normalise_round_trip() -> None:
 def test_constant_channel_does_not_divide_by_zero() -> None:
     m = Moments(3)
     m.update(np.ones((10, 3)), axis=-1)
-    z = normalise(np.ones((4, 3)), m.to_json())
+    z = normalise(np.ones((4, 3)), m.to_dict())
     assert np.isfinite(z).all() and (z == 0).all()

@@ -14,7 +14,7 @@ from tactilecli.labels import AXES, AXIS_CLASSES
 from tactilecli.models.config import ModelConfig
 from tactilecli.models.model import TactileRepModel
 from tactilecli.train.checkpoint import LoadedRun
-from tactilecli.train.data import Normaliser
+from tactilecli.features.normalizer import Normalizer
 
 SR = 44100
 
@@ -23,8 +23,8 @@ def _run(k: int = 3) -> LoadedRun:
     torch.manual_seed(0)
     cfg = ModelConfig(n_mics=2, cnn_widths=(8, 16), d_token=16, d_hidden=16, d_obj=16, mlp_hidden=16, k=k, norm="batch")
     model = TactileRepModel(cfg).eval()
-    norm = Normaliser(-40.0, 20.0, np.zeros(6, np.float32), np.ones(6, np.float32), np.zeros(3, np.float32),
-                      np.ones(3, np.float32))
+    norm = Normalizer.from_stats({"mel": {"mean": -40.0, "std": 20.0}, "wrench": {"mean": [0.0] * 6, "std": [1.0] * 6},
+                                  "velocity": {"mean": [0.0] * 3, "std": [1.0] * 3}})
     anchors = {a: torch.nn.functional.normalize(torch.randn(len(AXIS_CLASSES[a]), 16), dim=-1) for a in AXES}
     return LoadedRun(Path("/tmp/none"), {}, model, norm, anchors)
 
@@ -74,7 +74,7 @@ def test_buffer_equals_full_topk() -> None:
     ver = np.stack([[np.interp(plan.vector_ns[k], ve[:, 0], ve[:, 1 + j]) for j in range(3)] for k in range(n_win)]).transpose(0, 2, 1)
     norm = run.norm
     batch = {
-        "mel": torch.from_numpy(((mel - norm.mel_mean) / norm.mel_std).astype(np.float32)),
+        "mel": torch.from_numpy(norm.standardize("mel", mel).astype(np.float32)),
         "wrench": torch.from_numpy(wrr.astype(np.float32)),
         "velocity": torch.from_numpy(ver.astype(np.float32)),
         "win_trial": torch.zeros(n_win, dtype=torch.long),

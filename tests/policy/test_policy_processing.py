@@ -9,7 +9,8 @@ from hypothesis.extra.numpy import arrays
 
 from tactilecli.errors import ModelError
 from tactilecli.policy.act.configuration import PolicyTrainConfig
-from tactilecli.policy.act.processing import Normalizer, augment_batch, images_to_tensor
+from tactilecli.features.normalizer import Normalizer
+from tactilecli.policy.act.processing import augment_batch, images_to_tensor
 
 
 @given(arrays(np.float32, (20, 8), elements=st.floats(-3, 3, width=32)))
@@ -30,9 +31,20 @@ def test_normalizer_round_trip_and_bad_block() -> None:
     norm = Normalizer.fit({"qpos": np.arange(16, dtype=np.float32).reshape(2, 8)}, np.full((2, 1, 3, 3), -40.0))
     again = Normalizer.from_dict(norm.to_dict(), source="x")
     np.testing.assert_array_equal(again.low["qpos"], norm.low["qpos"])
-    assert again.mel_mean == pytest.approx(-40.0)
+    assert again.mean["mel"] == pytest.approx(-40.0)
     with pytest.raises(ModelError, match="run/config.json: normalisation block is incomplete"):
         Normalizer.from_dict({"low": {}}, source="run/config.json")
+
+
+def test_normalizer_reads_policy_runs_written_before_the_one_normalizer() -> None:
+    old = {"low": {"qpos": [0.0] * 8}, "high": {"qpos": [2.0] * 8}, "mel_mean": -40.0, "mel_std": 20.0}
+    norm = Normalizer.from_dict(old, source="run/config.json")
+    assert norm.mean["mel"] == -40.0 and norm.std["mel"] == 20.0
+    np.testing.assert_allclose(norm.scale_mel(np.full((1, 1, 2, 2), -20.0)), 1.0)
+    np.testing.assert_allclose(norm.scale("qpos", np.full((1, 8), 2.0)), 1.0)
+    doc = norm.to_dict()
+    assert doc["mel"] == {"mean": -40.0, "std": 20.0} and doc["low"] == old["low"] and "mel_mean" not in doc
+    assert Normalizer.from_dict(doc, source="x").to_dict() == doc
 
 
 def test_images_to_unit_range() -> None:

@@ -14,7 +14,8 @@ from safetensors.numpy import load_file
 from tactilecli.dataset import open_dataset
 from tactilecli.errors import ConfigError, DatasetError
 from tactilecli.train import resolve_config, train_rep
-from tactilecli.train.data import build_index, collate, Normaliser, stratified_split
+from tactilecli.features.normalizer import Normalizer
+from tactilecli.train.data import build_index, collate, stratified_split
 from tests.train.synth import make_dataset
 
 FAST = {"epochs": 2}
@@ -147,7 +148,7 @@ def test_collate_normalises_and_augments(store: Path) -> None:
     ds = open_dataset(store)
     idx = build_index(ds, ds.split("train"))
     assert all((e >= 0).all() for e in idx.ep)  # transit windows dropped by default
-    norm = Normaliser.from_stats(ds.stats)
+    norm = Normalizer.from_stats(ds.stats)
     import torch
 
     plain = collate(idx, [0, 1], norm)
@@ -199,12 +200,12 @@ def test_windows_per_ep_draws_that_many_per_ep_in_time_order(tmp_path) -> None:
     import torch
 
     from tactilecli.dataset import open_dataset
-    from tactilecli.train.data import Normaliser, build_index, collate
+    from tactilecli.train.data import build_index, collate
     from tests.train.synth import make_dataset
 
     ds = open_dataset(make_dataset(tmp_path / "ds", per_config={"train": 1}, windows_per_ep=5))
     index = build_index(ds, ds.split("train"))
-    norm = Normaliser.from_stats(ds.stats)
+    norm = Normalizer.from_stats(ds.stats)
     g = torch.Generator().manual_seed(0)
     batch = collate(index, [0, 1], norm, windows_per_ep=2, generator=g)
     assert batch["window_valid"].sum(1).tolist() == [12, 12]

@@ -9,7 +9,7 @@ _EXPORTS: dict[str, str] = {
     "ACTConfig": "tactilecli.policy.act.configuration",
     "ContextACT": "tactilecli.policy.act.modeling",
     "ContextKind": "tactilecli.policy.act.configuration",
-    "Normalizer": "tactilecli.policy.act.processing",
+    "Normalizer": "tactilecli.features.normalizer",
     "PolicyConfig": "tactilecli.policy.act.configuration",
     "PolicyTrainConfig": "tactilecli.policy.act.configuration",
     "preset_config": "tactilecli.policy.act.configuration",

@@ -11,72 +11,14 @@ and a resumed run repeats the same draws.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Any
-
 import numpy as np
 import torch
 import torch.nn.functional as F
 
-from tactilecli.errors import ModelError
+from tactilecli.features.normalizer import Normalizer
 from tactilecli.policy.act.configuration import PolicyTrainConfig
 
 __all__ = ["Normalizer", "augment_batch", "images_to_tensor", "make_batch"]
-
-
-@dataclass
-class Normalizer:
-    """Min/max scaling to [-1, 1] for qpos, action and object_xyz; mean/std for the log-mel.
-
-    Each of ``low``/``high`` maps a key to a float32 array of that key's last dimension.
-    A dimension whose range is below ``1e-3`` keeps a half-range of ``1e-3`` (no division by 0).
-    """
-
-    low: dict[str, np.ndarray]
-    high: dict[str, np.ndarray]
-    mel_mean: float
-    mel_std: float
-
-    @classmethod
-    def fit(cls, arrays: dict[str, np.ndarray], mel_sample: np.ndarray) -> Normalizer:
-        low = {k: np.asarray(v, dtype=np.float64).min(axis=0).astype(np.float32) for k, v in arrays.items()}
-        high = {k: np.asarray(v, dtype=np.float64).max(axis=0).astype(np.float32) for k, v in arrays.items()}
-        mel = np.asarray(mel_sample, dtype=np.float64)
-        std = float(mel.std()) if mel.size else 1.0
-        return cls(low=low, high=high, mel_mean=float(mel.mean()) if mel.size else 0.0, mel_std=max(std, 1e-6))
-
-    def _mid_half(self, key: str) -> tuple[np.ndarray, np.ndarray]:
-        lo, hi = self.low[key], self.high[key]
-        return (hi + lo) / 2, np.maximum((hi - lo) / 2, 1e-3).astype(np.float32)
-
-    def half_range(self, key: str) -> np.ndarray:
-        """float32 [shape=(dim,)]: physical units per scaled unit of ``key`` (an error of e scaled is e * this)."""
-        return self._mid_half(key)[1]
-
-    def scale(self, key: str, x: np.ndarray) -> np.ndarray:
-        mid, half = self._mid_half(key)
-        return ((np.asarray(x, dtype=np.float32) - mid) / half).astype(np.float32)
-
-    def unscale(self, key: str, x: np.ndarray) -> np.ndarray:
-        mid, half = self._mid_half(key)
-        return (np.asarray(x, dtype=np.float32) * half + mid).astype(np.float32)
-
-    def scale_mel(self, mel: np.ndarray) -> np.ndarray:
-        return ((np.asarray(mel, dtype=np.float32) - self.mel_mean) / self.mel_std).astype(np.float32)
-
-    def to_dict(self) -> dict[str, Any]:
-        return {"low": {k: v.tolist() for k, v in self.low.items()},
-                "high": {k: v.tolist() for k, v in self.high.items()},
-                "mel_mean": self.mel_mean, "mel_std": self.mel_std}
-
-    @classmethod
-    def from_dict(cls, doc: dict[str, Any], *, source: str) -> Normalizer:
-        try:
-            return cls(low={k: np.asarray(v, np.float32) for k, v in doc["low"].items()},
-                       high={k: np.asarray(v, np.float32) for k, v in doc["high"].items()},
-                       mel_mean=float(doc["mel_mean"]), mel_std=float(doc["mel_std"]))
-        except (KeyError, TypeError, ValueError) as exc:
-            raise ModelError(f"{source}: normalisation block is incomplete ({exc!r}): expected low, high, mel_mean, mel_std") from exc
 
 
 def images_to_tensor(images: np.ndarray) -> torch.Tensor:
