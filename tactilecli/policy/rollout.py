@@ -70,6 +70,7 @@ def format_count(block: dict[str, Any]) -> str:
     if not block.get("total"):
         return "0/0"
     ci = block.get("ci95") or wilson_interval(block["success"], block["total"])
+    assert ci is not None  # total > 0
     return f"{block['success']}/{block['total']} ({block['rate']:.2f}, 95% CI {ci[0]:.2f}-{ci[1]:.2f})"
 
 
@@ -168,24 +169,24 @@ def evaluate_policy(
         for ep in range(episodes):
             if state_obs and hasattr(env, "render_images"):
                 env.render_images = ep < strips  # cameras only for the frame strips
-            obs = env.reset()
+            observation = env.reset()
             inferred: list[dict[str, Any]] = []
             steps_used: list[int] = []
-            n_objects = max(len(obs.objects), 1)
-            for i, obj in enumerate(list(obs.objects)):
+            n_objects = max(len(observation.objects), 1)
+            for i, obj in enumerate(list(observation.objects)):
                 truth = _labels_of(obj.spec)
                 exploration = None
                 if kind not in (ContextKind.none, ContextKind.oracle):
                     exploration = env.exploration(i, eps=eps, seed=seed * 10_007 + ep)
                 ctx, info = provider.rollout(exploration, truth, eps=eps)
                 inferred.append(info)
-                runner.reset(ctx, np.asarray(obs.objects[i].xyz, np.float32))
+                runner.reset(ctx, np.asarray(observation.objects[i].xyz, np.float32))
                 n = 0
                 while n < cap and not getattr(env, "done", False):
-                    action = runner.act(obs)
+                    action = runner.act(observation)
                     if runner.idle:
                         break
-                    obs = env.step(action)
+                    observation = env.step(action)
                     n += 1
                     if on_progress is not None and n % PROGRESS_EVERY_STEPS == 0:
                         on_progress(ep + min((i + n / cap) / n_objects, 0.99), episodes,

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import copy
 import xml.etree.ElementTree as ET
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -51,8 +52,8 @@ class SceneBuild:
     image_size: tuple[int, int]
 
 
-def _f(values: object) -> str:
-    return " ".join(f"{float(v):.6g}" for v in values)  # type: ignore[union-attr]
+def _f(values: Iterable[float]) -> str:
+    return " ".join(f"{float(v):.6g}" for v in values)
 
 
 def _look_at(pos: np.ndarray, target: np.ndarray) -> str:
@@ -230,8 +231,8 @@ def build_scene_xml(
     if "sink" in furniture:
         _tray(world, "sink", SINK)
     equality = ET.SubElement(root, "equality")
-    for section in ("equality",):
-        tpl = base.find(section)
+    for name in ("equality",):
+        tpl = base.find(name)
         if tpl is not None:
             for child in tpl:
                 equality.append(copy.deepcopy(child))

@@ -27,6 +27,7 @@ import json
 import os
 from concurrent.futures import as_completed
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -195,13 +196,14 @@ def record_demos(task: str, out: str | Path, *, episodes: int, objects: str = "s
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise RecordingError(f"{out_dir}: cannot create the demonstration folder ({exc.strerror})") from exc
-    work = [(task, str(out_dir), objects, seed, k, tuple(image_size), n_mics, render) for k in range(episodes)]
-    entries: list[dict[str, object]] = []
+    size = (image_size[0], image_size[1])
+    work = [(task, str(out_dir), objects, seed, k, size, n_mics, render) for k in range(episodes)]
+    entries: list[dict[str, Any]] = []
     if on_progress:
         on_progress(0, episodes, "")
     if jobs == 1:
         for args in work:
-            entries.append(_worker(args))  # type: ignore[arg-type]
+            entries.append(_worker(args))
             if on_progress:
                 on_progress(len(entries), episodes, f"ok {sum(bool(e['overall_success']) for e in entries)}")
     else:
@@ -209,7 +211,7 @@ def record_demos(task: str, out: str | Path, *, episodes: int, objects: str = "s
 
         try:
             with worker_pool(jobs) as pool:  # on an error or Ctrl-C: cancels the rest, terminates workers
-                futures = [pool.submit(_worker, args) for args in work]  # type: ignore[arg-type]
+                futures = [pool.submit(_worker, args) for args in work]
                 for fut in as_completed(futures):
                     entries.append(fut.result())
                     if on_progress:
@@ -218,7 +220,7 @@ def record_demos(task: str, out: str | Path, *, episodes: int, objects: str = "s
             for k in range(episodes):
                 (out_dir / f"{episode_name(task, objects, seed, k)}.mcap.partial").unlink(missing_ok=True)
             raise
-    entries.sort(key=lambda e: int(e["episode"]))  # type: ignore[arg-type]
+    entries.sort(key=lambda e: int(e["episode"]))
     index = {"format": "tactilecli-demos-index", "version": DEMO_FORMAT_VERSION, "task": task, "objects": objects,
              "seed": seed, "image_size": list(image_size), "rate_hz": CONTROL_HZ, "episodes": entries,
              "expert_success": sum(bool(e["overall_success"]) for e in entries) / len(entries)}

@@ -142,8 +142,8 @@ class SceneSim:
         if image_size[0] < 16 or image_size[1] < 16:
             raise ConfigError(f"image_size {image_size}: expected at least 16 x 16 pixels")
         self.specs = [o[0] for o in objects]
-        self.furniture_names = {"shelf": ("liquid", "granular", "solid"), "bin": ("recycle",), "sink": ("sink",)}
-        self.furniture_names = {n for f in furniture for n in self.furniture_names[f]}
+        names = {"shelf": ("liquid", "granular", "solid"), "bin": ("recycle",), "sink": ("sink",)}
+        self.furniture_names = {n for f in furniture for n in names[f]}
         self.build = build_scene_xml(objects, image_size=image_size,
                                      timestep=1.0 / (CONTROL_HZ * substeps), furniture=furniture)
         self.model = mujoco.MjModel.from_xml_string(self.build.xml)

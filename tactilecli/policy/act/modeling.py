@@ -93,6 +93,8 @@ class _CrossAttentionPool(nn.Module):
 class ContextACT(nn.Module):
     """ACT with object context; see the module docstring for the token layout."""
 
+    vae_pos: torch.Tensor  # a buffer (register_buffer in __init__, with the CVAE encoder)
+
     def __init__(self, config: ACTConfig) -> None:
         super().__init__()
         if config.context_dim == 0 and not config.use_position:
@@ -165,7 +167,7 @@ class ContextACT(nn.Module):
         feat = self.feat_proj(self.backbone(images.contiguous(memory_format=torch.channels_last)))  # (2B, D, h, w)
         return feat.flatten(2).transpose(1, 2)
 
-    def _context(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
+    def _context(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
         parts: list[torch.Tensor] = []
         if self.config.context_dim:
             parts.append(batch["context"])
