@@ -94,11 +94,12 @@ def resolve_device(spec: str | int | None, channels: int) -> InputDevice:
             "--mic: no audio input device found (PortAudio lists none); connect the contact microphones' "
             "audio interface, or use --mic wav:FILE for a dry run"
         )
+    chosen: InputDevice | None
     if spec is None or spec == "default":
         chosen = next((d for d in devices if d.is_default), devices[0])
     elif isinstance(spec, int) or str(spec).isdigit():
         idx = int(spec)
-        chosen = next((d for d in devices if d.index == idx), None)  # type: ignore[assignment]
+        chosen = next((d for d in devices if d.index == idx), None)
         if chosen is None:
             raise DriverError(
                 f"--mic {spec}: no input device with that index (inputs: "

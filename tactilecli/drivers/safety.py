@@ -209,7 +209,7 @@ class SafetyLimits:
                 raise ConfigError(f"limits.workspace_m: {ws!r} (expected {{'min': [x, y, z], 'max': [x, y, z]}})")
             lo = _vec("workspace_m.min", ws["min"], 3, positive=False)
             hi = _vec("workspace_m.max", ws["max"], 3, positive=False)
-            kw["workspace_m"] = Workspace(lo=lo, hi=hi)  # type: ignore[arg-type]
+            kw["workspace_m"] = Workspace(lo=lo, hi=hi)  # type: ignore[arg-type]  # _vec checked 3 values
         return cls(**kw)
 
     def to_dict(self) -> dict[str, Any]:

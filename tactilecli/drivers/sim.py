@@ -258,7 +258,7 @@ class SimRobot:
             self._pace_origin = (now, t_ns)
             return
         wall0, virt0 = self._pace_origin
-        ahead = (t_ns - virt0) / 1e9 / float(self.pace) - (now - wall0)  # type: ignore[arg-type]
+        ahead = (t_ns - virt0) / 1e9 / float(self.pace) - (now - wall0)  # type: ignore[arg-type]  # called only when pace is set
         if ahead > 0:
             time.sleep(ahead)
 

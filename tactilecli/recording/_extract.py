@@ -95,7 +95,7 @@ def joints(
                 _floats(_get(obj, f, src.topic), src, f"an array of joint values in {f!r}") if f else None
                 for f in (src.position, src.velocity, src.effort)
             ]
-            nj = arrays[0].shape[0]  # type: ignore[union-attr]
+            nj = arrays[0].shape[0]  # type: ignore[union-attr]  # the position: src.position is set here
             if names is None:
                 names = tuple(f"joint{i + 1}" for i in range(nj))
         else:
