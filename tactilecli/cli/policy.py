@@ -12,7 +12,7 @@ import typer
 from tactilecli.cli._common import LazyBar, choice_enum, cli_command, console, emit_json, progress_bar
 from tactilecli.policy.act.configuration import PRESETS, ContextKind
 from tactilecli.config import parse_sets
-from tactilecli.seeds import parse_seeds
+from tactilecli.seeds import SEEDS_HELP, parse_seeds
 
 __all__ = ["register"]
 
@@ -135,7 +135,7 @@ def evaluate_policy_cmd(
 def policy_experiment_cmd(
     task: Annotated[str, typer.Argument(help=TASK_HELP)],
     dataset: Annotated[Path, typer.Argument(help="Demonstration dataset (tactilecli ingest-demos).")],
-    seeds: Annotated[str, typer.Option("--seeds", help="Seeds, e.g. 0-7 or 0,2,5.")],
+    seeds: Annotated[str, typer.Option("--seeds", help=SEEDS_HELP)],
     out: Annotated[Path, typer.Option("--out", "-o", help="Experiment folder (experiment.json, table.md, runs/).")],
     rep: Annotated[Path | None, typer.Option("--rep", help="Representation run for tactile/text contexts.")] = None,
     ce_rep: Annotated[Path | None, typer.Option("--ce-rep", help="CE-baseline run: adds the one-hot configuration.")] = None,

@@ -11,6 +11,7 @@ import typer
 
 from tactilecli.cli._common import choice_enum, cli_command, console, emit_json, lazy_progress, progress_bar
 from tactilecli.config import parse_sets
+from tactilecli.seeds import SEEDS_HELP, parse_seeds
 from tactilecli.errors import ConfigError
 from tactilecli.train.config import PRESETS
 
@@ -222,7 +223,7 @@ def experiment_cmd(
                                            show_default=False)],
     dataset: DatasetArg,
     out: Annotated[Path, typer.Option("--out", "-o", help="Experiment folder (experiment.json, table.md, runs/).")],
-    seeds: Annotated[str, typer.Option("--seeds", help="Seeds, e.g. 0-7 or 0,3.")] = "0-7",
+    seeds: Annotated[str, typer.Option("--seeds", help=SEEDS_HELP)] = "0-7",
     preset: Annotated[Preset, typer.Option("--preset", help="Training preset of every run. " + PRESET_HELP)] = Preset.cpu,
     epochs: Annotated[int | None, typer.Option("--epochs", min=1, help="Override the preset's epochs.")] = None,
     jobs: Annotated[int, typer.Option("--jobs", "-j", min=1, help="Runs trained in parallel (threads split between them).")] = 1,
@@ -235,15 +236,16 @@ def experiment_cmd(
     """One of the paper's experiments over several seeds: per-seed metrics and a mean ± std table."""
     from tactilecli.evaluate import run_experiment, run_suites
 
+    seed_list = parse_seeds(seeds)
     overrides = parse_sets(settings or [])
     if epochs is not None:
         overrides["training.epochs"] = epochs
     with _bar(f"experiment {suite.value}", json_out) as cb:
         if suite is Suite.all:
-            docs = run_suites(dataset, out, seeds=seeds, preset=preset.value, jobs=jobs, on_progress=cb,
+            docs = run_suites(dataset, out, seeds=seed_list, preset=preset.value, jobs=jobs, on_progress=cb,
                               overrides=overrides or None)
         else:
-            docs = {suite.value: run_experiment(suite.value, dataset, out, seeds=seeds, preset=preset.value, jobs=jobs,
+            docs = {suite.value: run_experiment(suite.value, dataset, out, seeds=seed_list, preset=preset.value, jobs=jobs,
                                                 on_progress=cb, overrides=overrides or None)}
     if json_out:
         emit_json(docs if suite is Suite.all else docs[suite.value])

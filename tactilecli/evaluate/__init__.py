@@ -11,7 +11,6 @@ _EXPORTS: dict[str, str] = {
     "decode": "tactilecli.evaluate.inference",
     "embed": "tactilecli.evaluate.inference",
     "evaluate": "tactilecli.evaluate.inference",
-    "parse_seeds": "tactilecli.evaluate.experiment",
     "run_experiment": "tactilecli.evaluate.experiment",
     "run_suites": "tactilecli.evaluate.experiment",
     "summarise": "tactilecli.evaluate.experiment",

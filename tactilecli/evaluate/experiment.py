@@ -40,9 +40,9 @@ from tactilecli.errors import ConfigError, ModelError
 from tactilecli.jsonio import read_json, write_json
 from tactilecli.labels import AXES
 from tactilecli.progress import ProgressFn
-from tactilecli.seeds import parse_seeds
+from tactilecli.seeds import check_seeds
 
-__all__ = ["SUITES", "SUITE_ORDER", "Variant", "parse_seeds", "run_experiment", "run_suites", "summarise",
+__all__ = ["SUITES", "SUITE_ORDER", "Variant", "run_experiment", "run_suites", "summarise",
            "table_markdown"]
 
 
@@ -107,7 +107,7 @@ def _one(args: tuple[str, str, str, int, dict[str, Any], list[str], list[str | N
         import torch
 
         torch.set_num_threads(threads)
-        overrides = {**overrides, "threads": threads}
+        overrides = {**overrides, "training.threads": threads}
     if not (run / "model.safetensors").is_file():
         train_rep(dataset, run, preset=preset, seed=seed, overrides=overrides, resume=(run / "config.json").is_file())
     result: dict[str, Any] = {}
@@ -171,10 +171,8 @@ def table_markdown(doc: dict[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _check_args(seeds: Sequence[int] | str, jobs: int) -> list[int]:
-    seed_list = parse_seeds(seeds) if isinstance(seeds, str) else sorted(set(int(s) for s in seeds))
-    if not seed_list:
-        raise ConfigError("--seeds: expected at least one seed")
+def _check_args(seeds: Sequence[int], jobs: int) -> list[int]:
+    seed_list = check_seeds(seeds)
     if jobs < 1:
         raise ConfigError(f"--jobs {jobs}: expected >= 1")
     return seed_list
@@ -247,7 +245,7 @@ def run_experiment(
     dataset: Dataset | str | os.PathLike[str],
     out: str | os.PathLike[str],
     *,
-    seeds: Sequence[int] | str,
+    seeds: Sequence[int],
     preset: str = "cpu",
     jobs: int = 1,
     on_progress: ProgressFn | None = None,
@@ -282,7 +280,7 @@ def run_suites(
     dataset: Dataset | str | os.PathLike[str],
     out: str | os.PathLike[str],
     *,
-    seeds: Sequence[int] | str,
+    seeds: Sequence[int],
     suites: Sequence[str] = SUITE_ORDER,
     preset: str = "cpu",
     jobs: int = 1,

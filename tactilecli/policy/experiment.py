@@ -22,7 +22,7 @@ evaluates it on seen and unseen objects and writes ``DIR/experiment.json`` and `
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -35,6 +35,7 @@ from tactilecli.policy.act.configuration import ContextKind, resolve_obs
 from tactilecli.policy.rollout import count_block, evaluate_policy
 from tactilecli.policy.train import train_policy
 from tactilecli.progress import ProgressFn
+from tactilecli.seeds import check_seeds
 
 __all__ = ["VARIANTS", "Variant", "run_policy_experiment"]
 
@@ -95,7 +96,7 @@ def run_policy_experiment(
     dataset: str | Path,
     out: str | Path,
     *,
-    seeds: list[int],
+    seeds: Sequence[int],
     rep: str | Path | None = None,
     ce_rep: str | Path | None = None,
     preset: str = "cpu",
@@ -112,8 +113,7 @@ def run_policy_experiment(
     ``state`` unless another than ``cpu`` is given); "vision only" rows then mean "no vibrotactile
     token"."""
     preset, overrides = resolve_obs(preset, obs, overrides)
-    if not seeds:
-        raise ConfigError("--seeds: empty: expected at least one seed, e.g. 0-2")
+    seeds = check_seeds(seeds)
     chosen = list(VARIANTS) + ([ONEHOT] if ce_rep is not None else [])
     if variants is not None:
         known = {v.name: v for v in chosen}

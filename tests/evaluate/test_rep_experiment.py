@@ -9,7 +9,8 @@ import jsonschema
 import pytest
 
 from tactilecli.errors import ConfigError
-from tactilecli.evaluate import parse_seeds, run_experiment, summarise, table_markdown
+from tactilecli.evaluate import run_experiment, summarise, table_markdown
+from tactilecli.seeds import check_seeds, parse_seeds
 from tactilecli.schemas import load_schema
 from tests.train.synth import make_dataset
 
@@ -22,6 +23,19 @@ def test_parse_seeds() -> None:
     for bad in ("", "a", "3-1", "-2"):
         with pytest.raises(ConfigError, match="--seeds"):
             parse_seeds(bad)
+
+
+def test_library_functions_take_a_sequence_of_seeds() -> None:
+    from tactilecli.policy.experiment import run_policy_experiment
+
+    assert check_seeds([3, 1, 1]) == [1, 3] and check_seeds(range(2)) == [0, 1]
+    for bad in ("0-7", [], [-1], [0.5], [True]):
+        with pytest.raises(ConfigError, match="seeds"):
+            check_seeds(bad)  # type: ignore[arg-type]
+    with pytest.raises(ConfigError, match="seeds '0-1': expected a sequence of ints"):
+        run_experiment("full", "no-such-dataset", "out", seeds="0-1")  # type: ignore[arg-type]
+    with pytest.raises(ConfigError, match="seeds '0-1': expected a sequence of ints"):
+        run_policy_experiment("pour", "no-such-dataset", "out", seeds="0-1")  # type: ignore[arg-type]
 
 
 def test_summary_uses_sample_std_and_per_seed_means() -> None:
@@ -38,7 +52,7 @@ def test_summary_uses_sample_std_and_per_seed_means() -> None:
 def test_vocab_suite_two_seeds(tmp_path: Path) -> None:
     ds = make_dataset(tmp_path / "ds", per_config={"train": 2, "seen": 1, "unseen": 1}, windows_per_ep=2)
     out = tmp_path / "exp"
-    doc = run_experiment("vocab", ds, out, seeds="0-1", preset="tiny", overrides={"epochs": 1})
+    doc = run_experiment("vocab", ds, out, seeds=[0, 1], preset="tiny", overrides={"epochs": 1})
     jsonschema.validate(json.loads((out / "experiment.json").read_text()), SCHEMA)
     assert [v["name"] for v in doc["variants"]] == ["training", "paraphrases", "strict"]
     # one model per seed serves the three vocabularies
@@ -51,7 +65,7 @@ def test_vocab_suite_two_seeds(tmp_path: Path) -> None:
     assert table == table_markdown(doc)
     # a second call reads the finished runs back instead of retraining
     mtime = (out / "runs" / "model" / "seed0" / "model.safetensors").stat().st_mtime_ns
-    again = run_experiment("vocab", ds, out, seeds="0-1", preset="tiny", overrides={"epochs": 1})
+    again = run_experiment("vocab", ds, out, seeds=[0, 1], preset="tiny", overrides={"epochs": 1})
     assert again["variants"] == doc["variants"]
     assert (out / "runs" / "model" / "seed0" / "model.safetensors").stat().st_mtime_ns == mtime
 
@@ -71,7 +85,7 @@ def test_all_suites_train_each_configuration_once(tmp_path: Path) -> None:
 
     ds = make_dataset(tmp_path / "ds", per_config={"train": 2, "seen": 1, "unseen": 1}, windows_per_ep=2)
     out = tmp_path / "all"
-    docs = run_suites(ds, out, seeds="0", suites=("full", "ce", "vocab"), preset="tiny", overrides={"epochs": 1})
+    docs = run_suites(ds, out, seeds=[0], suites=("full", "ce", "vocab"), preset="tiny", overrides={"epochs": 1})
     assert list(docs) == ["full", "ce", "vocab"]
     # the full model is also the CE suite's "ours": three configurations, not four
     assert sorted(p.name for p in (out / "runs").iterdir()) == ["ce-ce", "full-full", "vocab-model"]
@@ -84,4 +98,4 @@ def test_all_suites_train_each_configuration_once(tmp_path: Path) -> None:
     inputs = load_inputs([out / "full", out / "ce"])
     assert sorted(r.label for e in inputs.experiments for r in e.runs) == ["ce/ce", "ce/ours", "full/full"]
     with pytest.raises(ConfigError, match="experiment 'nope'"):
-        run_suites(ds, out, seeds="0", suites=("nope",), preset="tiny")
+        run_suites(ds, out, seeds=[0], suites=("nope",), preset="tiny")

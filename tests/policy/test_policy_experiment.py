@@ -51,7 +51,7 @@ def test_experiment_layout_and_reuse(tmp_path: Path, demoset: Path, rep_run: Pat
 
 
 def test_experiment_errors(tmp_path: Path, demoset: Path) -> None:
-    with pytest.raises(ConfigError, match="--seeds: empty"):
+    with pytest.raises(ConfigError, match="seeds \\[\\]: expected at least one seed"):
         run_policy_experiment("rearrange", demoset, tmp_path, seeds=[])
     with pytest.raises(ConfigError, match=r"--variants \['onehot'\]"):
         run_policy_experiment("rearrange", demoset, tmp_path, seeds=[0], variants=["onehot"])  # needs ce_rep
