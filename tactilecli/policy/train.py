@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import time
 from pathlib import Path
 from typing import Any
@@ -42,6 +41,7 @@ from tactilecli.policy.checkpoint import (
 from tactilecli.policy.context import ContextProvider, make_provider
 from tactilecli.policy.data import DemoSampler, DemoSet, open_demos, split_segments
 from tactilecli.progress import ProgressFn
+from tactilecli.train.distributed import Dist
 
 __all__ = ["train_policy"]
 
@@ -65,33 +65,6 @@ def lr_at(tcfg: Any, step: int, total: int) -> float:
     frac = min(max(step / (total - 1), 0.0), 1.0)
     low = tcfg.lr * tcfg.lr_min_fraction
     return float(low + 0.5 * (tcfg.lr - low) * (1.0 + np.cos(np.pi * frac)))
-
-
-class _Dist:
-    def __init__(self) -> None:
-        self.world = int(os.environ.get("WORLD_SIZE", "1"))
-        self.rank = int(os.environ.get("RANK", "0"))
-        self.enabled = self.world > 1
-        if self.enabled and not torch.distributed.is_initialized():
-            backend = "nccl" if torch.cuda.is_available() else "gloo"
-            torch.distributed.init_process_group(backend)
-        local = int(os.environ.get("LOCAL_RANK", "0"))
-        self.device = torch.device(f"cuda:{local}" if torch.cuda.is_available() else "cpu")
-
-    @property
-    def main(self) -> bool:
-        return self.rank == 0
-
-    def barrier(self) -> None:
-        if self.enabled:
-            torch.distributed.barrier()
-
-    def mean(self, value: float) -> float:
-        if not self.enabled:
-            return value
-        t = torch.tensor([value], dtype=torch.float64)
-        torch.distributed.all_reduce(t)
-        return float(t.item()) / self.world
 
 
 def _prepare_out(out: Path, resume: bool) -> None:
@@ -161,7 +134,8 @@ def train_policy(
 
     ``obs`` (``vision`` | ``state``, optional) is ``--obs``: see :func:`resolve_obs`."""
     preset, overrides = resolve_obs(preset, obs, overrides)
-    dist = _Dist()
+    dist = Dist()
+    dist.start()
     out = Path(out)
     demos = open_demos(dataset)
     if dist.main:
@@ -289,8 +263,7 @@ def train_policy(
         write_json(out / "metrics.json", doc)
         save_weights(out / "model.safetensors", model)
     dist.barrier()
-    if dist.enabled:
-        torch.distributed.destroy_process_group()
+    dist.stop()
     return doc
 
 

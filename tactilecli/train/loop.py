@@ -19,7 +19,6 @@ from typing import Any
 
 import numpy as np
 import torch
-import torch.distributed as dist
 
 from tactilecli.config import to_dict
 from tactilecli.dataset import Dataset, open_dataset
@@ -33,6 +32,7 @@ from tactilecli.train.checkpoint import RUN_FORMAT, load_state, save_state, writ
 from tactilecli.train.config import resolve_config
 from tactilecli.features.normalizer import Normalizer
 from tactilecli.train.data import build_index, collate, stratified_split
+from tactilecli.train.distributed import Dist
 from tactilecli.train.predict import accuracy, classify, predict
 
 __all__ = ["ProgressFn", "class_anchor_texts", "train_rep"]
@@ -49,12 +49,6 @@ def class_anchor_texts() -> dict[str, torch.Tensor]:
             rows.append(e / np.linalg.norm(e))
         out[axis] = torch.from_numpy(np.stack(rows).astype(np.float32))
     return out
-
-
-def _dist_info() -> tuple[int, int]:
-    world = int(os.environ.get("WORLD_SIZE", "1"))
-    rank = int(os.environ.get("RANK", "0"))
-    return rank, world
 
 
 def _as_dataset(dataset: Dataset | str | os.PathLike[str]) -> Dataset:
@@ -90,7 +84,8 @@ def train_rep(
     """
     cfg = resolve_config(preset, overrides)
     mcfg, tcfg = cfg.model, cfg.training
-    rank, world = _dist_info()
+    dist = Dist()
+    rank, world = dist.rank, dist.world
     run = Path(out)
     ds = _as_dataset(dataset)
     if "train" not in ds.splits:
@@ -135,10 +130,7 @@ def train_rep(
     start_epoch, history = 0, []
     if rank == 0:
         _prepare_run(run, config, resume)
-    if world > 1:
-        backend = "nccl" if torch.cuda.is_available() else "gloo"
-        if not dist.is_initialized():
-            dist.init_process_group(backend)
+    dist.start()
     torch.manual_seed(seed)
     threads = tcfg.threads or max(1, (os.cpu_count() or 1) // world)
     torch.set_num_threads(threads)
@@ -150,8 +142,7 @@ def train_rep(
             model.encoders[name] = torch.compile(model.encoders[name])  # type: ignore[assignment]
     optim = torch.optim.Adam(model.parameters(), lr=tcfg.lr, weight_decay=tcfg.weight_decay)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(optim, T_max=tcfg.epochs)
-    if world > 1:
-        dist.barrier()
+    dist.barrier()
     if resume and (run / "checkpoints" / "last.json").is_file():
         start_epoch, history = load_state(run, model, optim, sched)
     ddp = torch.nn.parallel.DistributedDataParallel(model, find_unused_parameters=True) if world > 1 else model
@@ -206,8 +197,7 @@ def train_rep(
             history.append(entry)
             write_json(run / "metrics.json", {"kind": "train-rep", "epochs": history})
             save_state(run, model, optim, sched, epoch + 1, history)
-        if world > 1:
-            dist.barrier()
+        dist.barrier()
         if on_progress is not None and rank == 0:
             va = entry["val_accuracy"]["mean"]
             on_progress(epoch + 1, tcfg.epochs, f"loss {entry['loss']:.4f}" + (f" val {va:.2f}" if va is not None else ""))
@@ -215,9 +205,8 @@ def train_rep(
         write_tensors(run / "model.safetensors", model.state_dict(), metadata={"format": RUN_FORMAT})
         if not history:
             history = read_json(run / "metrics.json", error=ModelError)["epochs"]
-    if world > 1:
-        dist.barrier()
-        dist.destroy_process_group()
+    dist.barrier()
+    dist.stop()
     return {"kind": "train-rep", "run": str(run), "epochs": history}
 
 
