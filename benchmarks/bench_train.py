@@ -60,9 +60,9 @@ def _step_time(cfg: ModelConfig, batch: dict[str, torch.Tensor], repeats: int, *
 
 
 def _forward_time(widths: tuple[int, ...], n: int, repeats: int) -> float:
-    from tactilecli.models.encoders import VibroEncoder
+    from tactilecli.models.encoders import Cnn6Encoder
 
-    enc = VibroEncoder(n_mics=2, widths=widths, kernel=5, norm="batch", d_token=256).eval()
+    enc = Cnn6Encoder(n_mics=2, widths=widths, kernel=5, norm="batch", d_token=256).eval()
     x = torch.randn(n, 2, 64, 69)
     best = float("inf")
     with torch.no_grad():

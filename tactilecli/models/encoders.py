@@ -17,7 +17,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-__all__ = ["BandEncoder", "ConvBlock", "SeriesEncoder", "VibroEncoder"]
+__all__ = ["BandEncoder", "Cnn6Encoder", "ConvBlock", "SeriesEncoder"]
 
 
 class _Bias(nn.Module):
@@ -49,8 +49,16 @@ class ConvBlock(nn.Module):
         return F.avg_pool2d(F.relu(self.norm(self.conv(x))), 2)
 
 
-class VibroEncoder(nn.Module):
-    """Log-mel window (N, n_mics, n_mels, n_frames) -> token (N, d_token)."""
+class Cnn6Encoder(nn.Module):
+    """Log-mel window (N, n_mics, n_mels, n_frames) -> token (N, d_token): the representation's
+    vibrotactile encoder (``model.vibro_encoder: cnn``).
+
+    PANN's Cnn6 pattern: one k x k convolution per block with a selectable norm (``batch``,
+    ``group`` or ``none``: the no-grad path needs a per-sample one), no input BatchNorm (the
+    dataset's statistics standardise the mel), default init. A different model from the policy's
+    :class:`tactilecli.policy.act.backbone.Cnn14Encoder` (two 3x3 conv-BN-ReLU per block, an input
+    BatchNorm over microphones, Kaiming init), hence the two names.
+    """
 
     def __init__(self, *, n_mics: int, widths: tuple[int, ...], kernel: int, norm: str, d_token: int) -> None:
         super().__init__()

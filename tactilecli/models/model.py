@@ -23,7 +23,7 @@ from torch import nn
 from tactilecli.labels import AXES, AXIS_CLASSES
 from tactilecli.models import selection as sel
 from tactilecli.models.config import ModelConfig
-from tactilecli.models.encoders import BandEncoder, SeriesEncoder, VibroEncoder
+from tactilecli.models.encoders import BandEncoder, Cnn6Encoder, SeriesEncoder
 
 __all__ = ["Output", "TactileRepModel", "text_projection"]
 
@@ -64,7 +64,7 @@ class TactileRepModel(nn.Module):
         if "vibro" in c.modalities and c.vibro_encoder == "bands":
             enc["vibro"] = BandEncoder(n_mics=c.n_mics, n_mels=c.n_mels, hidden=c.mlp_hidden, d_token=c.d_token)
         elif "vibro" in c.modalities:
-            enc["vibro"] = VibroEncoder(
+            enc["vibro"] = Cnn6Encoder(
                 n_mics=c.n_mics, widths=c.cnn_widths, kernel=c.cnn_kernel, norm=c.norm, d_token=c.d_token
             )
         if "force" in c.modalities:

@@ -19,6 +19,7 @@ import pandas as pd
 from tactilecli.dataset.demos import load_demo_arrays
 from tactilecli.errors import DatasetError
 from tactilecli.labels import AXES
+from tactilecli.policy.act.keys import ACTION, ACTION_IS_PAD, EXT, MEL, QPOS, SEGMENT, TCP, WRIST
 
 __all__ = ["DemoSet", "DemoSampler", "open_demos", "split_segments"]
 
@@ -184,16 +185,16 @@ class DemoSampler:
         inv = np.argsort(order)
         s_sorted = step[order]
         out = {
-            "qpos": np.asarray(d.qpos[step], np.float32),
-            "action": np.asarray(d.action[idx.ravel()], np.float32).reshape(len(rows), self.chunk_size, -1),
-            "action_is_pad": pad,
-            "segment": owner,
+            QPOS: np.asarray(d.qpos[step], np.float32),
+            ACTION: np.asarray(d.action[idx.ravel()], np.float32).reshape(len(rows), self.chunk_size, -1),
+            ACTION_IS_PAD: pad,
+            SEGMENT: owner,
         }
         if self.images:
-            out["ext"] = np.asarray(d.ext[s_sorted])[inv]
-            out["wrist"] = np.asarray(d.wrist[s_sorted])[inv]
+            out[EXT] = np.asarray(d.ext[s_sorted])[inv]
+            out[WRIST] = np.asarray(d.wrist[s_sorted])[inv]
         if self.mel:
-            out["mel"] = np.asarray(d.mel[s_sorted], np.float32)[inv]
+            out[MEL] = np.asarray(d.mel[s_sorted], np.float32)[inv]
         if d.tcp is not None:
-            out["tcp"] = np.asarray(d.tcp[step], np.float32)
+            out[TCP] = np.asarray(d.tcp[step], np.float32)
         return out

@@ -24,6 +24,7 @@ import numpy as np
 import torch
 
 from tactilecli.policy.act.processing import make_batch
+from tactilecli.policy.act.keys import ACTION, EXT, MEL, QPOS, TCP, WRIST
 from tactilecli.policy.checkpoint import LoadedPolicy
 
 __all__ = ["PolicyRunner"]
@@ -70,14 +71,14 @@ class PolicyRunner:
                 raise ModelError("observation has no log-mel (audio off): this policy uses the vibrotactile token")
             mel = np.zeros((self.cfg.n_mics, self.cfg.mel_bins, self.cfg.mel_frames), np.float32)
         qpos = np.asarray(obs.qpos, np.float32).reshape(1, -1)
-        raw = {"qpos": qpos, "mel": np.asarray(mel, np.float32)[None]}
+        raw = {QPOS: qpos, MEL: np.asarray(mel, np.float32)[None]}
         if self.vision:
-            raw["ext"] = np.asarray(obs.ext)[None]
-            raw["wrist"] = np.asarray(obs.wrist)[None]
+            raw[EXT] = np.asarray(obs.ext)[None]
+            raw[WRIST] = np.asarray(obs.wrist)[None]
         else:
             from tactilecli.scenes.kinematics import tcp_features
 
-            raw["tcp"] = tcp_features(qpos)
+            raw[TCP] = tcp_features(qpos)
         return make_batch(raw, self._context, self._xyz, self.norm)
 
     def predict_chunk(self, obs: Any) -> np.ndarray:
@@ -94,14 +95,14 @@ class PolicyRunner:
         demonstrated segments end in (within max(0.1, 3x tolerance) scaled: a pause mid-task, e.g.
         while pouring, is not the end)."""
         n = min(self.cfg.chunk_size, max(self.cfg.n_action_steps, self.cfg.idle_window))
-        a = self.norm.scale("action", chunk[:n])
-        q = self.norm.scale("action", np.asarray(obs.qpos, np.float32).reshape(1, -1))
+        a = self.norm.scale(ACTION, chunk[:n])
+        q = self.norm.scale(ACTION, np.asarray(obs.qpos, np.float32).reshape(1, -1))
         still = float(np.ptp(a, axis=0).max()) < self.idle_tolerance
         if not (still and float(np.abs(a - q).max()) < 2 * self.idle_tolerance):
             return False
         if self.idle_action is None:
             return True
-        home = self.norm.scale("action", self.idle_action.reshape(1, -1))
+        home = self.norm.scale(ACTION, self.idle_action.reshape(1, -1))
         return float(np.abs(a[:, :7] - home[:, :7]).max()) < max(0.1, 3 * self.idle_tolerance)
 
     def act(self, obs: Any) -> np.ndarray:
@@ -113,13 +114,13 @@ class PolicyRunner:
             self._history = [(s, c) for s, c in self._history if self._t - s < window]
             preds = np.stack([c[self._t - s] for s, c in self._history])  # oldest first
             w = np.exp(-self.coeff * np.arange(len(preds)))
-            action = self.norm.unscale("action", (preds * (w / w.sum())[:, None]).sum(0)[None])[0]
-            if self._is_idle(self.norm.unscale("action", scaled), obs):
+            action = self.norm.unscale(ACTION, (preds * (w / w.sum())[:, None]).sum(0)[None])[0]
+            if self._is_idle(self.norm.unscale(ACTION, scaled), obs):
                 self.idle = True
             self._t += 1
             return action
         if not self._queue:
-            chunk = self.norm.unscale("action", self.predict_chunk(obs))
+            chunk = self.norm.unscale(ACTION, self.predict_chunk(obs))
             if self._is_idle(chunk, obs):
                 self.idle = True
             self._queue.extend(chunk[: self.cfg.n_action_steps])

@@ -31,6 +31,7 @@ from tactilecli.policy.act.configuration import ContextKind, PolicyConfig, prese
 from tactilecli.policy.act.modeling import ContextACT
 from tactilecli.features.normalizer import Normalizer
 from tactilecli.policy.act.processing import augment_batch, make_batch
+from tactilecli.policy.act.keys import ACTION, ACTION_IS_PAD, OBJECT_XYZ, QPOS, SEGMENT, TCP
 from tactilecli.policy.checkpoint import (
     load_anchors,
     load_checkpoint,
@@ -50,10 +51,10 @@ def _fit_normalizer(demos: DemoSet, sampler: DemoSampler, seg_ids: np.ndarray, s
     steps = sampler.steps
     rng = np.random.default_rng(seed)
     mel_rows = np.sort(rng.choice(steps, size=min(256, len(steps)), replace=False))
-    arrays = {"qpos": np.asarray(demos.qpos[steps]), "action": np.asarray(demos.action[steps]),
-              "object_xyz": demos.object_xyz()[seg_ids]}
+    arrays = {QPOS: np.asarray(demos.qpos[steps]), ACTION: np.asarray(demos.action[steps]),
+              OBJECT_XYZ: demos.object_xyz()[seg_ids]}
     if demos.tcp is not None:
-        arrays["tcp"] = np.asarray(demos.tcp[steps])
+        arrays[TCP] = np.asarray(demos.tcp[steps])
     return Normalizer.fit(arrays, np.asarray(demos.mel[mel_rows]))
 
 
@@ -92,7 +93,7 @@ def _validate(model: ContextACT, sampler: DemoSampler, provider: ContextProvider
     rng = np.random.default_rng(cfg.seed)
     rows = np.sort(rng.choice(len(sampler), size=min(len(sampler), 8 * cfg.train.batch_size), replace=False))
     xyz_all = demos.object_xyz()
-    half = torch.from_numpy(norm.half_range("action"))
+    half = torch.from_numpy(norm.half_range(ACTION))
     n_exec = cfg.model.n_action_steps
     err_sum = torch.zeros(2, half.shape[0], dtype=torch.float64)  # [whole chunk, executed part] x dim
     cnt = torch.zeros(2, dtype=torch.float64)
@@ -100,11 +101,11 @@ def _validate(model: ContextACT, sampler: DemoSampler, provider: ContextProvider
     with torch.no_grad():
         for i in range(0, len(rows), cfg.train.batch_size):
             raw = sampler.gather(rows[i:i + cfg.train.batch_size])
-            ctx = np.stack([provider.training(demos.labels(s), rng) for s in raw["segment"]])
-            batch = make_batch(raw, ctx, xyz_all[raw["segment"]], norm, device)
+            ctx = np.stack([provider.training(demos.labels(s), rng) for s in raw[SEGMENT]])
+            batch = make_batch(raw, ctx, xyz_all[raw[SEGMENT]], norm, device)
             pred = model.predict_chunk(batch)
-            keep = (~batch["action_is_pad"]).unsqueeze(-1).to(torch.float64).cpu()
-            err = (pred - batch["action"]).abs().to(torch.float64).cpu() * keep
+            keep = (~batch[ACTION_IS_PAD]).unsqueeze(-1).to(torch.float64).cpu()
+            err = (pred - batch[ACTION]).abs().to(torch.float64).cpu() * keep
             err_sum[0] += err.sum(dim=(0, 1))
             err_sum[1] += err[:, :n_exec].sum(dim=(0, 1))
             cnt[0] += keep.sum()
@@ -229,8 +230,8 @@ def train_policy(
             rows = order[step * tcfg.batch_size:(step + 1) * tcfg.batch_size]
             rows = rows[dist.rank * per_rank:(dist.rank + 1) * per_rank] if dist.enabled else rows
             raw = train_s.gather(rows)
-            ctx = np.stack([provider.training(demos.labels(s), rng) for s in raw["segment"]])
-            batch = augment_batch(make_batch(raw, ctx, xyz_all[raw["segment"]], norm, torch.device("cpu")), tcfg, g)
+            ctx = np.stack([provider.training(demos.labels(s), rng) for s in raw[SEGMENT]])
+            batch = augment_batch(make_batch(raw, ctx, xyz_all[raw[SEGMENT]], norm, torch.device("cpu")), tcfg, g)
             batch = {k: v.to(dist.device) for k, v in batch.items()}
             with torch.autocast(dist.device.type, dtype=torch.bfloat16, enabled=tcfg.bf16):
                 loss, parts = net(batch)

@@ -96,10 +96,10 @@ def test_norm_none_is_a_bias_only_block() -> None:
     gives a different token, and the config accepts it with the no-grad path (per-sample)."""
     from torch import nn
 
-    from tactilecli.models.encoders import VibroEncoder
+    from tactilecli.models.encoders import Cnn6Encoder
 
     torch.manual_seed(0)
-    enc = VibroEncoder(n_mics=2, widths=(4, 8), kernel=5, norm="none", d_token=8)
+    enc = Cnn6Encoder(n_mics=2, widths=(4, 8), kernel=5, norm="none", d_token=8)
     assert not any(isinstance(m, (nn.GroupNorm, nn.BatchNorm2d)) for m in enc.modules())
     x = torch.randn(2, 2, 64, 69)
     a = enc(x)

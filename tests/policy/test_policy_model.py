@@ -6,7 +6,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from tactilecli.errors import ConfigError
-from tactilecli.policy.act.backbone import ResNet, VibroEncoder
+from tactilecli.policy.act.backbone import Cnn14Encoder, ResNet
 from tactilecli.policy.act.configuration import ACTConfig
 from tactilecli.policy.act.modeling import ContextACT, fourier_xyz, sine_position_2d
 
@@ -131,7 +131,7 @@ def test_resnet18_layout_has_resnet18_size() -> None:
 
 
 def test_vibro_encoder_on_one_second_window() -> None:
-    enc = VibroEncoder(2, (8, 16, 32), 256).eval()
+    enc = Cnn14Encoder(2, (8, 16, 32), 256).eval()
     out = enc(torch.randn(5, 2, 64, 139))
     assert out.shape == (5, 256) and torch.all(out >= 0)
 

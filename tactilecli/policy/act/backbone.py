@@ -8,7 +8,7 @@ local torch), so both are written out and initialised with Kaiming normal weight
   4 * 2**(n_stages - 1) (32 for four stages). Input (B, 3, H, W) in [0, 1]; output
   (B, widths[-1], H/32, W/32). ``widths=(64, 128, 256, 512), blocks=(2, 2, 2, 2), stem=64`` is
   ResNet18 without its classifier.
-- :class:`VibroEncoder`: the CNN14 pattern of PANNs (Kong et al. 2020): blocks of two 3x3
+- :class:`Cnn14Encoder`: the CNN14 pattern of PANNs (Kong et al. 2020): blocks of two 3x3
   conv-BN-ReLU with 2x2 average pooling, then mean over frequency and max + mean over time,
   and a linear projection to ``D_vibro``. Input (B, n_mics, 64, 139) log-mel in dB
   (standardised by the caller); output (B, D_vibro).
@@ -19,7 +19,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-__all__ = ["ResNet", "VibroEncoder"]
+__all__ = ["Cnn14Encoder", "ResNet"]
 
 
 class BasicBlock(nn.Module):
@@ -92,8 +92,14 @@ class _ConvBlock(nn.Module):
         return nn.functional.avg_pool2d(self.net(x), 2, ceil_mode=True)
 
 
-class VibroEncoder(nn.Module):
-    """PANN-style log-mel encoder, (B, n_mics, F, T) -> (B, out_dim)."""
+class Cnn14Encoder(nn.Module):
+    """PANN-style log-mel encoder, (B, n_mics, F, T) -> (B, out_dim): the policy's vibrotactile token.
+
+    PANN's Cnn14 pattern (two 3x3 conv-BN-ReLU per block, an input BatchNorm over the
+    microphones, Kaiming init). A different model from the representation's
+    :class:`tactilecli.models.encoders.Cnn6Encoder` (one k x k conv per block, a selectable
+    per-sample norm for its no-grad path, no input norm), hence the two names.
+    """
 
     def __init__(self, n_mics: int, widths: tuple[int, ...], out_dim: int) -> None:
         super().__init__()

@@ -36,8 +36,9 @@ import torch
 from torch import nn
 
 from tactilecli.errors import ConfigError
-from tactilecli.policy.act.backbone import ResNet, VibroEncoder
+from tactilecli.policy.act.backbone import Cnn14Encoder, ResNet
 from tactilecli.policy.act.configuration import ACTConfig
+from tactilecli.policy.act.keys import ACTION, ACTION_IS_PAD, CONTEXT, EXT, MEL, OBJECT_XYZ, QPOS, TCP, WRIST
 
 __all__ = ["ContextACT", "fourier_xyz", "sine_position_2d"]
 
@@ -114,7 +115,7 @@ class ContextACT(nn.Module):
             self.camera_embed = nn.Parameter(torch.zeros(2, d))  # ext, wrist
         # proprioception: the joints + gripper width, and for "state" also the TCP pose
         self.proprio_proj = nn.Linear(c.state_dim + (0 if self.vision else c.tcp_dim), d)
-        self.vibro = VibroEncoder(c.n_mics, c.vibro_widths, c.vibro_dim) if c.use_vibro else None
+        self.vibro = Cnn14Encoder(c.n_mics, c.vibro_widths, c.vibro_dim) if c.use_vibro else None
         self.vibro_proj = nn.Linear(c.vibro_dim, d) if c.use_vibro else None
         # object context: embedding ++ Fourier(xyz) -> one D vector
         pos_in = 3 + 6 * c.position_frequencies
@@ -170,23 +171,23 @@ class ContextACT(nn.Module):
     def _context(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
         parts: list[torch.Tensor] = []
         if self.config.context_dim:
-            parts.append(batch["context"])
+            parts.append(batch[CONTEXT])
         pos = None
         if self.pos_embed is not None:
-            pos = self.pos_embed(fourier_xyz(batch["object_xyz"], self.config.position_frequencies))
+            pos = self.pos_embed(fourier_xyz(batch[OBJECT_XYZ], self.config.position_frequencies))
             parts.append(pos)
         ctx = self.context_mlp(torch.cat(parts, dim=-1))  # (B, D)
         return ctx, (pos if pos is not None else ctx)
 
     def encode_latent(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor | None, torch.Tensor | None]:
         """CVAE posterior during training (actions given), else the prior mean z = 0."""
-        qpos = batch["qpos"]
+        qpos = batch[QPOS]
         b = qpos.shape[0]
-        if not (self.config.use_vae and self.training and "action" in batch):
+        if not (self.config.use_vae and self.training and ACTION in batch):
             return torch.zeros(b, self.config.latent_dim, device=qpos.device, dtype=qpos.dtype), None, None
         tokens = torch.cat([self.vae_cls.expand(b, -1, -1), self.vae_qpos(qpos)[:, None],
-                            self.vae_action(batch["action"])], dim=1) + self.vae_pos
-        pad = batch.get("action_is_pad")
+                            self.vae_action(batch[ACTION])], dim=1) + self.vae_pos
+        pad = batch.get(ACTION_IS_PAD)
         mask = None
         if pad is not None:
             mask = torch.cat([torch.zeros(b, 2, dtype=torch.bool, device=qpos.device), pad], dim=1)
@@ -198,23 +199,23 @@ class ContextACT(nn.Module):
     def decode_actions(self, batch: dict[str, torch.Tensor], z: torch.Tensor) -> torch.Tensor:
         """Observation tokens + latent -> (B, C, action_dim)."""
         c = self.config
-        qpos = batch["qpos"]
+        qpos = batch[QPOS]
         b = qpos.shape[0]
         ctx, query_seed = self._context(batch)
         film = self.film(ctx).view(b, -1, 2, c.dim)  # (B, n_film, 2, D)
         gamma, beta = 1.0 + film[:, :, 0], film[:, :, 1]
-        state = qpos if self.vision else torch.cat([qpos, batch["tcp"]], dim=-1)
+        state = qpos if self.vision else torch.cat([qpos, batch[TCP]], dim=-1)
         proprio = self.proprio_proj(state) * gamma[:, 2] + beta[:, 2]  # (B, D)
         tokens = [self.latent_out(z)[:, None], ctx[:, None], proprio[:, None]]
         if self.vision:
-            cams = self._camera_tokens(torch.cat([batch["ext"], batch["wrist"]], dim=0))  # (2B, N, D)
+            cams = self._camera_tokens(torch.cat([batch[EXT], batch[WRIST]], dim=0))  # (2B, N, D)
             ext = cams[:b] * gamma[:, 0, None] + beta[:, 0, None] + self.camera_embed[0]
             wrist = cams[b:] * gamma[:, 1, None] + beta[:, 1, None] + self.camera_embed[1]
             obj_tokens = self.object_pool(self.object_queries[None] + query_seed[:, None], ext, self.image_pos)
             wrist_tokens = self.wrist_pool(self.wrist_queries[None] + proprio[:, None], wrist, self.image_pos)
             tokens += [obj_tokens, wrist_tokens]
         if self.vibro is not None and self.vibro_proj is not None:
-            vib = self.vibro_proj(self.vibro(batch["mel"])) * gamma[:, 3] + beta[:, 3]
+            vib = self.vibro_proj(self.vibro(batch[MEL])) * gamma[:, 3] + beta[:, 3]
             tokens.append(vib[:, None])
         memory = self.encoder(torch.cat(tokens, dim=1) + self.token_pos)  # (B, S, D)
         queries = self.query_pos[None].expand(b, -1, -1)
@@ -226,8 +227,8 @@ class ContextACT(nn.Module):
         """Training loss: masked L1 over the chunk + kl_weight * KL(q(z|a, s) || N(0, I))."""
         z, mu, logvar = self.encode_latent(batch)
         pred = self.decode_actions(batch, z)
-        target = batch["action"]
-        pad = batch.get("action_is_pad")
+        target = batch[ACTION]
+        pad = batch.get(ACTION_IS_PAD)
         err = (pred.float() - target.float()).abs()
         if pad is not None:
             keep = (~pad).unsqueeze(-1).to(err.dtype)
@@ -247,8 +248,8 @@ class ContextACT(nn.Module):
         was = self.training
         self.eval()
         try:
-            z = torch.zeros(batch["qpos"].shape[0], self.config.latent_dim, dtype=batch["qpos"].dtype,
-                            device=batch["qpos"].device)
+            z = torch.zeros(batch[QPOS].shape[0], self.config.latent_dim, dtype=batch[QPOS].dtype,
+                            device=batch[QPOS].device)
             return self.decode_actions(batch, z)
         finally:
             self.train(was)

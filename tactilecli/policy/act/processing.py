@@ -16,6 +16,7 @@ import torch
 import torch.nn.functional as F
 
 from tactilecli.features.normalizer import Normalizer
+from tactilecli.policy.act.keys import ACTION, ACTION_IS_PAD, CAMERAS, CONTEXT, EXT, MEL, OBJECT_XYZ, QPOS, TCP, WRIST
 from tactilecli.policy.act.configuration import PolicyTrainConfig
 
 __all__ = ["Normalizer", "augment_batch", "images_to_tensor", "make_batch"]
@@ -37,20 +38,20 @@ def make_batch(raw: dict[str, np.ndarray], contexts: np.ndarray, xyz: np.ndarray
     ``contexts`` (B, context_dim) and ``xyz`` (B, 3, metres) are the objects'.
     """
     batch = {
-        "qpos": torch.from_numpy(norm.scale("qpos", raw["qpos"])),
-        "object_xyz": torch.from_numpy(norm.scale("object_xyz", xyz)),
-        "context": torch.from_numpy(np.ascontiguousarray(contexts, np.float32)),
+        QPOS: torch.from_numpy(norm.scale(QPOS, raw[QPOS])),
+        OBJECT_XYZ: torch.from_numpy(norm.scale(OBJECT_XYZ, xyz)),
+        CONTEXT: torch.from_numpy(np.ascontiguousarray(contexts, np.float32)),
     }
-    if "ext" in raw:
-        batch["ext"] = images_to_tensor(raw["ext"])
-        batch["wrist"] = images_to_tensor(raw["wrist"])
-    if "mel" in raw:
-        batch["mel"] = torch.from_numpy(norm.scale_mel(raw["mel"]))
-    if "tcp" in raw:
-        batch["tcp"] = torch.from_numpy(norm.scale("tcp", raw["tcp"]))
-    if "action" in raw:
-        batch["action"] = torch.from_numpy(norm.scale("action", raw["action"]))
-        batch["action_is_pad"] = torch.from_numpy(np.asarray(raw["action_is_pad"], bool))
+    if EXT in raw:
+        batch[EXT] = images_to_tensor(raw[EXT])
+        batch[WRIST] = images_to_tensor(raw[WRIST])
+    if MEL in raw:
+        batch[MEL] = torch.from_numpy(norm.scale_mel(raw[MEL]))
+    if TCP in raw:
+        batch[TCP] = torch.from_numpy(norm.scale(TCP, raw[TCP]))
+    if ACTION in raw:
+        batch[ACTION] = torch.from_numpy(norm.scale(ACTION, raw[ACTION]))
+        batch[ACTION_IS_PAD] = torch.from_numpy(np.asarray(raw[ACTION_IS_PAD], bool))
     return batch if device is None else {k: v.to(device) for k, v in batch.items()}
 
 
@@ -116,7 +117,7 @@ def augment_batch(batch: dict[str, torch.Tensor], cfg: PolicyTrainConfig, g: tor
     if not cfg.augment:
         return batch
     out = dict(batch)
-    for key in ("ext", "wrist"):
+    for key in CAMERAS:
         if key not in out:
             continue  # the state observation has no cameras
         img = out[key]
@@ -130,11 +131,11 @@ def augment_batch(batch: dict[str, torch.Tensor], cfg: PolicyTrainConfig, g: tor
             img = (img + torch.randn(img.shape, generator=g) * cfg.image_noise_std).clamp_(0.0, 1.0)
         out[key] = img
     if cfg.qpos_noise_std > 0:
-        out["qpos"] = out["qpos"] + torch.randn(out["qpos"].shape, generator=g) * cfg.qpos_noise_std
-        if "tcp" in out:
-            out["tcp"] = out["tcp"] + torch.randn(out["tcp"].shape, generator=g) * cfg.qpos_noise_std
-    if "object_xyz" in out and cfg.position_noise_std > 0:
-        out["object_xyz"] = out["object_xyz"] + torch.randn(out["object_xyz"].shape, generator=g) * cfg.position_noise_std
-    if "mel" in out and cfg.mel_stripes > 0 and cfg.mel_stripe_width > 0:
-        out["mel"] = _drop_stripes(out["mel"], cfg.mel_stripes, cfg.mel_stripe_width, g)
+        out[QPOS] = out[QPOS] + torch.randn(out[QPOS].shape, generator=g) * cfg.qpos_noise_std
+        if TCP in out:
+            out[TCP] = out[TCP] + torch.randn(out[TCP].shape, generator=g) * cfg.qpos_noise_std
+    if OBJECT_XYZ in out and cfg.position_noise_std > 0:
+        out[OBJECT_XYZ] = out[OBJECT_XYZ] + torch.randn(out[OBJECT_XYZ].shape, generator=g) * cfg.position_noise_std
+    if MEL in out and cfg.mel_stripes > 0 and cfg.mel_stripe_width > 0:
+        out[MEL] = _drop_stripes(out[MEL], cfg.mel_stripes, cfg.mel_stripe_width, g)
     return out
