@@ -88,7 +88,7 @@ def flatten_overrides(overrides: Mapping[str, Any] | None) -> dict[str, Any]:
 
 
 @functools.cache
-def _hints(cls: type) -> dict[str, Any]:
+def _hints(cls: Any) -> dict[str, Any]:
     return typing.get_type_hints(cls)
 
 
@@ -263,7 +263,7 @@ def from_dict(cls: type[T], doc: Any, *, source: str | None = None, prefix: str 
     if unknown:
         raise ConfigError(f"{where}unknown key(s) {', '.join(prefix + k for k in unknown)} "
                           f"(expected fields of {cls.__name__}: {', '.join(sorted(names))})")
-    hints = _hints(cls)
+    hints = _hints(typing.cast(Any, cls))
     try:
         kwargs = {name: coerce(prefix + name, value, hints[name]) for name, value in doc.items()}
     except ConfigError as exc:

@@ -72,8 +72,8 @@ class Normalizer:
                     mean[name], std[name] = m, (s if s > STD_FLOOR else 1.0)
                 else:
                     mean[name] = np.asarray(stats[name]["mean"], dtype=np.float32).reshape(channels)
-                    s = np.asarray(stats[name]["std"], dtype=np.float32).reshape(channels)
-                    std[name] = np.where(s > STD_FLOOR, s, 1.0).astype(np.float32)
+                    sv = np.asarray(stats[name]["std"], dtype=np.float32).reshape(channels)
+                    std[name] = np.where(sv > STD_FLOOR, sv, 1.0).astype(np.float32)
         except (KeyError, TypeError, ValueError) as exc:
             raise DatasetError(
                 f"{where}: expected mel {{mean, std}}, wrench {{mean[6], std[6]}}, velocity {{mean[3], std[3]}} ({exc})"

@@ -156,7 +156,7 @@ class ModelConfig:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON values (tuples as lists), as ``RUN/config.json`` holds them."""
-        return to_dict(self)  # type: ignore[no-any-return]
+        return to_dict(self)
 
     @classmethod
     def from_dict(cls, d: dict[str, Any], *, source: str | None = None) -> ModelConfig:

@@ -144,7 +144,7 @@ class RepConfig:
     training: TrainConfig = field(default_factory=TrainConfig)
 
     def to_dict(self) -> dict[str, Any]:
-        return to_dict(self)  # type: ignore[no-any-return]
+        return to_dict(self)
 
     @classmethod
     def from_dict(cls, doc: dict[str, Any], *, source: str | None = None) -> RepConfig:

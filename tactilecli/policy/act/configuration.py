@@ -304,7 +304,7 @@ class PolicyConfig:
     train: PolicyTrainConfig = field(default_factory=PolicyTrainConfig)
 
     def to_dict(self) -> dict[str, Any]:
-        return to_dict(self)  # type: ignore[no-any-return]
+        return to_dict(self)
 
     @classmethod
     def from_dict(cls, doc: dict[str, Any], *, source: str = "config") -> PolicyConfig:
