@@ -65,6 +65,9 @@ def test_one_override_syntax_for_both_halves() -> None:
         (lambda: preset_config("tiny", context="none", overrides={"dim": 3}), "override 'dim': expected section.field"),
         (lambda: preset_config("tiny", context="none", overrides={"train.lr": "fast"}), "train.lr='fast': expected a number"),
         (lambda: resolve_config("tiny", {"training.lr": 0}), "training.lr 0.0: expected > 0"),
+        (lambda: preset_config("tiny", context="none", overrides={"train.val_fraction": 1}),
+         "train.val_fraction=1.0: expected 0 < value < 1"),
+        (lambda: preset_config("tiny", context="none", overrides={"model.dropout": 1}), "model.dropout=1.0: expected"),
     ):
         with pytest.raises(ConfigError, match=says):
             call()

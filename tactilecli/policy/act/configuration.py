@@ -73,7 +73,7 @@ class ContextKind(str, Enum):
 
 def _positive(name: str, value: int | float) -> None:
     if value <= 0:
-        raise ConfigError(f"policy config: {name}={value!r}: expected a positive number")
+        raise ConfigError(f"{name}={value!r}: expected a positive number")
 
 
 @dataclass
@@ -182,34 +182,34 @@ class ACTConfig:
                      "n_action_steps", "dim", "n_heads", "ff_dim", "n_encoder_layers",
                      "n_decoder_layers", "n_wrist_tokens", "n_object_tokens", "latent_dim",
                      "vibro_dim", "backbone_stem", "position_frequencies"):
-            _positive(name, getattr(self, name))
+            _positive(f"model.{name}", getattr(self, name))
         if self.obs not in ("vision", "state"):
-            raise ConfigError(f"policy config: obs={self.obs!r}: expected 'vision' or 'state'")
+            raise ConfigError(f"model.obs={self.obs!r}: expected 'vision' or 'state'")
         for name in ("tcp_dim", "ensemble_window", "idle_window"):
-            _positive(name, getattr(self, name))
+            _positive(f"model.{name}", getattr(self, name))
         if self.context_dim < 0:
-            raise ConfigError(f"policy config: context_dim={self.context_dim}: expected >= 0")
+            raise ConfigError(f"model.context_dim={self.context_dim}: expected >= 0")
         if len(self.image_size) != 2 or min(self.image_size) < 32:
-            raise ConfigError(f"policy config: image_size={list(self.image_size)}: expected [H, W], each >= 32")
+            raise ConfigError(f"model.image_size={list(self.image_size)}: expected [H, W], each >= 32")
         if self.n_action_steps > self.chunk_size:
             raise ConfigError(
-                f"policy config: n_action_steps={self.n_action_steps} > chunk_size={self.chunk_size}: "
+                f"model.n_action_steps={self.n_action_steps} > chunk_size={self.chunk_size}: "
                 "cannot execute more actions than a chunk holds"
             )
         if self.dim % self.n_heads:
-            raise ConfigError(f"policy config: dim={self.dim} is not a multiple of n_heads={self.n_heads}")
+            raise ConfigError(f"model.dim={self.dim} is not a multiple of n_heads={self.n_heads}")
         if len(self.backbone_widths) != len(self.backbone_blocks) or not self.backbone_widths:
             raise ConfigError(
-                f"policy config: backbone_widths has {len(self.backbone_widths)} stages but "
+                f"model.backbone_widths has {len(self.backbone_widths)} stages but "
                 f"backbone_blocks has {len(self.backbone_blocks)}: expected the same non-zero number"
             )
         if not self.vibro_widths:
-            raise ConfigError("policy config: vibro_widths is empty: expected at least one conv block")
+            raise ConfigError("model.vibro_widths is empty: expected at least one conv block")
         if not 0.0 <= self.dropout < 1.0:
-            raise ConfigError(f"policy config: dropout={self.dropout}: expected 0 <= dropout < 1")
+            raise ConfigError(f"model.dropout={self.dropout}: expected 0 <= dropout < 1")
         if self.temporal_ensemble_coeff is not None and self.temporal_ensemble_coeff < 0:
             raise ConfigError(
-                f"policy config: temporal_ensemble_coeff={self.temporal_ensemble_coeff}: expected >= 0 or null"
+                f"model.temporal_ensemble_coeff={self.temporal_ensemble_coeff}: expected >= 0 or null"
             )
 
 
@@ -268,21 +268,21 @@ class PolicyTrainConfig:
 
     def __post_init__(self) -> None:
         for name in ("batch_size", "lr", "epochs"):
-            _positive(name, getattr(self, name))
+            _positive(f"train.{name}", getattr(self, name))
         if not 0.0 < self.val_fraction < 1.0:
-            raise ConfigError(f"policy config: val_fraction={self.val_fraction}: expected 0 < value < 1")
+            raise ConfigError(f"train.val_fraction={self.val_fraction}: expected 0 < value < 1")
         if self.weight_decay < 0:
-            raise ConfigError(f"policy config: weight_decay={self.weight_decay}: expected >= 0")
+            raise ConfigError(f"train.weight_decay={self.weight_decay}: expected >= 0")
         if self.max_steps_per_epoch is not None:
-            _positive("max_steps_per_epoch", self.max_steps_per_epoch)
+            _positive("train.max_steps_per_epoch", self.max_steps_per_epoch)
         if self.lr_schedule not in ("cosine", "constant"):
-            raise ConfigError(f"policy config: lr_schedule={self.lr_schedule!r}: expected 'cosine' or 'constant'")
+            raise ConfigError(f"train.lr_schedule={self.lr_schedule!r}: expected 'cosine' or 'constant'")
         if not 0.0 <= self.lr_min_fraction <= 1.0:
-            raise ConfigError(f"policy config: lr_min_fraction={self.lr_min_fraction}: expected 0 to 1")
+            raise ConfigError(f"train.lr_min_fraction={self.lr_min_fraction}: expected 0 to 1")
         for name in ("color_jitter", "shift_px", "rotation_deg", "image_noise_std", "qpos_noise_std",
                      "position_noise_std", "mel_stripes", "mel_stripe_width"):
             if getattr(self, name) < 0:
-                raise ConfigError(f"policy config: {name}={getattr(self, name)}: expected >= 0")
+                raise ConfigError(f"train.{name}={getattr(self, name)}: expected >= 0")
 
 
 @dataclass
