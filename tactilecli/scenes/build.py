@@ -20,10 +20,15 @@ from tactilecli.errors import ConfigError
 from tactilecli.scenes._spec import SceneObjectSpec
 from tactilecli.scenes.layout import BIN, SHELF_SLOTS, SINK, Region
 
-__all__ = ["BOX_SIZE", "HOME_Q", "SceneBuild", "build_scene_xml", "fr3_assets"]
+__all__ = ["BOX_SIZE", "DONE_Q", "HOME_Q", "SceneBuild", "build_scene_xml", "fr3_assets"]
 
 #: Home posture (rad): the franky-sim default with the wrist turned so the fingers close along y.
 HOME_Q = (0.0, -0.35, 0.0, -2.2, 0.0, 1.85, 0.785)
+#: The parked posture the expert ends each object's segment in (and idles at): the arm folded
+#: back and up from HOME_Q. It differs from the start posture on purpose: a policy that sees only
+#: the arm's state (``--obs state``) cannot tell "about to start" from "finished" when both are
+#: HOME_Q, and with 40 idle steps at the end of every segment it learns to stay at home.
+DONE_Q = (0.0, -0.75, 0.0, -2.65, 0.0, 1.95, 0.785)
 #: Open-box boxes: outer half sizes (m).
 BOX_SIZE = (0.06, 0.05, 0.03)
 #: Offset of the tool centre point from the hand body along its z axis (m).

@@ -49,7 +49,7 @@ def expert_plan(expert: Expert, task: str, i: int, strategy: str) -> Iterator[np
         grasp, place = strategy.split("_", 1)
         yield from expert.pick(i, grasp)
         yield from expert.place(i, grasp, place)
-        yield from expert.home()
+        yield from expert.park()
     elif task == "pour":
         if strategy == "side_pour_recycle":
             yield from expert.pick(i, "side")
@@ -58,11 +58,11 @@ def expert_plan(expert: Expert, task: str, i: int, strategy: str) -> Iterator[np
         else:
             yield from expert.pick(i, "top")
             yield from expert.place(i, "top", "recycle")
-        yield from expert.home()
+        yield from expert.park()
     else:
         if strategy == "open":
             yield from expert.open_box(i)
-            yield from expert.home()
+            yield from expert.park()
 
 
 def run_expert(env: TaskEnv, *, on_step: Callable[[StepRecord], None] | None = None,

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from tactilecli.scenes.build import BOX_SIZE, HOME_Q
+from tactilecli.scenes.build import BOX_SIZE, DONE_Q, HOME_Q
 from tactilecli.scenes.layout import PLACE_OFFSETS, PLACES, SINK, region_of
 from tactilecli.scenes.sim import CONTROL_HZ, MAX_WIDTH, SceneSim
 
@@ -234,20 +234,24 @@ class Expert:
         for _ in range(steps if steps is not None else self.cfg.settle_steps):
             yield self._action()
 
-    def home(self) -> Iterator[np.ndarray]:
-        """Up, then along a straight line to the home pose, then exactly into HOME_Q."""
+    def home(self, goal: tuple[float, ...] = HOME_Q) -> Iterator[np.ndarray]:
+        """Up, then along a straight line to the goal posture's TCP pose, then exactly into it."""
         p, r = self._fk(self.q)
-        hp, hr = self._fk(np.asarray(HOME_Q, dtype=float))
+        hp, hr = self._fk(np.asarray(goal, dtype=float))
         up = np.array([p[0], p[1], max(p[2], self.cfg.lift_z_m)])
         if up[2] - p[2] > 0.01:
             yield from self.move(up, r, duration_s=0.6)
         yield from self.move(hp, hr)
-        q0, q1 = self.q.copy(), np.asarray(HOME_Q, dtype=float)
+        q0, q1 = self.q.copy(), np.asarray(goal, dtype=float)
         n = max(8, int(round(float(np.max(np.abs(q1 - q0))) / 1.2 * CONTROL_HZ)))
         for k in range(1, n + 1):
             s = k / n
             self.q = q0 + (10 * s**3 - 15 * s**4 + 6 * s**5) * (q1 - q0)
             yield self._action()
+
+    def park(self) -> Iterator[np.ndarray]:
+        """Into the parked posture DONE_Q, where a finished segment idles (not HOME_Q, where it starts)."""
+        yield from self.home(DONE_Q)
 
     def idle(self, steps: int) -> Iterator[np.ndarray]:
         for _ in range(steps):

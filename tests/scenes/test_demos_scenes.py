@@ -103,6 +103,14 @@ def test_ingest_round_trip(pour_demos: Path, tmp_path: Path) -> None:
     last = int(seg["n_steps"].iloc[0]) - 1
     for k in range(1, 40):
         np.testing.assert_array_equal(d["action"][last], d["action"][last - k])
+    # ... in the parked posture, not the home posture it starts from: with both the same, a
+    # state-only policy cannot tell "about to start" from "finished" (it learnt to stay at home)
+    from tactilecli.scenes.build import DONE_Q, HOME_Q
+
+    np.testing.assert_allclose(d["action"][last, :7], DONE_Q, atol=1e-6)
+    np.testing.assert_allclose(q[last, :7], DONE_Q, atol=0.02)
+    np.testing.assert_allclose(q[0, :7], HOME_Q, atol=0.02)
+    assert np.abs(np.subtract(DONE_Q, HOME_Q)).max() > 0.3
     # the per-step /task/target is kept: the object's centre, first value in the segment table
     tgt = np.asarray(d["target"])
     assert tgt.shape == (s, 3) and tgt.dtype == np.float32
