@@ -258,7 +258,7 @@ def from_dict(cls: type[T], doc: Any, *, source: str | None = None, prefix: str 
     where = f"{source}: " if source else ""
     if not isinstance(doc, Mapping):
         raise ConfigError(f"{where}{prefix.rstrip('.') or cls.__name__}: expected a JSON object, got {type(doc).__name__}")
-    names = [f.name for f in dataclasses.fields(cls) if f.init]  # type: ignore[arg-type]
+    names = [f.name for f in dataclasses.fields(cls) if f.init]  # type: ignore[arg-type]  # cls is a dataclass (T is unbounded)
     unknown = sorted(set(doc) - set(names))
     if unknown:
         raise ConfigError(f"{where}unknown key(s) {', '.join(prefix + k for k in unknown)} "

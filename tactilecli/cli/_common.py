@@ -98,14 +98,14 @@ def cli_command(fn: F) -> F:
             if previous_term is not None:
                 signal.signal(signal.SIGTERM, previous_term)
 
-    return wrapper  # type: ignore[return-value]
+    return wrapper  # type: ignore[return-value]  # functools.wraps: the command's own signature
 
 
 def choice_enum(name: str, values: Iterable[str]) -> type[Enum]:
     """A registry's names (``PRESETS``) as a ``str`` Enum for an option: ``--help`` shows
     ``<a|b|c>`` and a wrong value is the usage error line ``--preset 'x': expected one of a, b, c``.
     A ``-`` in a name is ``_`` in the member's name (``Preset.lerobot_size.value == "lerobot-size"``)."""
-    return Enum(name, {v.replace("-", "_"): v for v in values}, type=str)  # type: ignore[return-value]
+    return Enum(name, {v.replace("-", "_"): v for v in values}, type=str)  # type: ignore[return-value]  # the functional API makes a str Enum
 
 
 def emit_json(doc: Any) -> None:

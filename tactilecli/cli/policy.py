@@ -10,8 +10,8 @@ from typing import Annotated, Any
 import typer
 
 from tactilecli.cli._common import LazyBar, choice_enum, cli_command, console, emit_json, progress_bar
-from tactilecli.policy.act.configuration import PRESETS, ContextKind
 from tactilecli.config import parse_sets
+from tactilecli.policy.act.configuration import PRESETS, ContextKind
 from tactilecli.seeds import SEEDS_HELP, parse_seeds
 
 __all__ = ["register"]

@@ -6,13 +6,13 @@ from enum import Enum
 from pathlib import Path
 from typing import Annotated, Any
 
-from rich.markup import escape
 import typer
+from rich.markup import escape
 
 from tactilecli.cli._common import choice_enum, cli_command, console, emit_json, lazy_progress, progress_bar
 from tactilecli.config import parse_sets
-from tactilecli.seeds import SEEDS_HELP, parse_seeds
 from tactilecli.errors import ConfigError
+from tactilecli.seeds import SEEDS_HELP, parse_seeds
 from tactilecli.train.config import PRESETS
 
 __all__ = ["register"]
@@ -155,7 +155,6 @@ def decode_cmd(
     (with --stream: accuracy per time step, RUN/stream/<split>.json).
     """
     from tactilecli.evaluate import decode
-
     from tactilecli.text import resolve_vocab
 
     ep_list = [e.strip() for e in eps.split(",") if e.strip()] if eps is not None else None

@@ -26,10 +26,10 @@ from safetensors import safe_open
 from safetensors.torch import load_file, save_file
 
 from tactilecli.errors import ModelError
+from tactilecli.features.normalizer import Normalizer
 from tactilecli.jsonio import atomic_path, read_json, write_json
 from tactilecli.policy.act.configuration import PolicyConfig
 from tactilecli.policy.act.modeling import ContextACT
-from tactilecli.features.normalizer import Normalizer
 
 __all__ = [
     "LoadedPolicy",

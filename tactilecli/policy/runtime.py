@@ -23,8 +23,8 @@ from typing import Any
 import numpy as np
 import torch
 
-from tactilecli.policy.act.processing import make_batch
 from tactilecli.policy.act.keys import ACTION, EXT, MEL, QPOS, TCP, WRIST
+from tactilecli.policy.act.processing import make_batch
 from tactilecli.policy.checkpoint import LoadedPolicy
 
 __all__ = ["PolicyRunner"]

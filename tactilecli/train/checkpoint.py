@@ -16,10 +16,10 @@ from safetensors.torch import load_file, save_file
 
 from tactilecli import jsonio
 from tactilecli.errors import ModelError
+from tactilecli.features.normalizer import Normalizer
 from tactilecli.jsonio import write_json
 from tactilecli.labels import AXES
 from tactilecli.models import ModelConfig, TactileRepModel
-from tactilecli.features.normalizer import Normalizer
 
 __all__ = [
     "LoadedRun",

@@ -9,9 +9,9 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from tactilecli.features.normalizer import Normalizer
 from tactilecli.labels import AXES
 from tactilecli.models import TactileRepModel
-from tactilecli.features.normalizer import Normalizer
 from tactilecli.train.data import TrialIndex, collate
 
 __all__ = ["Predictions", "accuracy", "classify", "predict", "predict_prefixes"]

@@ -184,7 +184,7 @@ def containers() -> dict[str, ObjectSpec]:
     """Every container instance (empty), training then unseen, by id."""
     out = {}
     for cid, (mat, rig) in {**_TRAIN_CONTAINERS, **_UNSEEN_CONTAINERS}.items():
-        out[cid] = make_container(cid, mat, rig, seed=CATALOGUE_SEED, **_UNSEEN_DESIGN.get(cid, {}))  # type: ignore[arg-type]
+        out[cid] = make_container(cid, mat, rig, seed=CATALOGUE_SEED, **_UNSEEN_DESIGN.get(cid, {}))  # type: ignore[arg-type]  # design keywords of mixed types
     return out
 
 

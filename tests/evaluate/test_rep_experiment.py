@@ -10,8 +10,8 @@ import pytest
 
 from tactilecli.errors import ConfigError
 from tactilecli.evaluate import run_experiment, summarise, table_markdown
-from tactilecli.seeds import check_seeds, parse_seeds
 from tactilecli.schemas import load_schema
+from tactilecli.seeds import check_seeds, parse_seeds
 from tests.train.synth import make_dataset
 
 SCHEMA = load_schema("metrics")

@@ -10,11 +10,11 @@ import torch
 
 from tactilecli.errors import ModelError
 from tactilecli.evaluate.live import LiveDecoder
+from tactilecli.features.normalizer import Normalizer
 from tactilecli.labels import AXES, AXIS_CLASSES
 from tactilecli.models.config import ModelConfig
 from tactilecli.models.model import TactileRepModel
 from tactilecli.train.checkpoint import LoadedRun
-from tactilecli.features.normalizer import Normalizer
 
 SR = 44100
 

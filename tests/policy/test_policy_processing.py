@@ -8,8 +8,8 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from tactilecli.errors import ModelError
-from tactilecli.policy.act.configuration import PolicyTrainConfig
 from tactilecli.features.normalizer import Normalizer
+from tactilecli.policy.act.configuration import PolicyTrainConfig
 from tactilecli.policy.act.processing import augment_batch, images_to_tensor
 
 

@@ -70,7 +70,7 @@ class Station:
             raise ConfigError(f"stations.{name}.xyz: {xyz!r} (expected [x, y, z] in m)") from exc
         if not all(math.isfinite(v) for v in vals):
             raise ConfigError(f"stations.{name}.xyz: {xyz!r} (expected finite values)")
-        return cls(name, xyz=vals)  # type: ignore[arg-type]
+        return cls(name, xyz=vals)  # type: ignore[arg-type]  # three values, checked above
 
 
 #: Stations that suit the FR3 in franky-sim's start pose (end effector at about (0.55, 0, 0.52)).

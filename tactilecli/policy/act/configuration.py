@@ -174,7 +174,7 @@ class ACTConfig:
     kl_weight: float = 10.0
 
     def __post_init__(self) -> None:
-        self.image_size = tuple(int(v) for v in self.image_size)  # type: ignore[assignment]
+        self.image_size = tuple(int(v) for v in self.image_size)  # type: ignore[assignment]  # (H, W) from a list
         self.backbone_widths = tuple(int(v) for v in self.backbone_widths)
         self.backbone_blocks = tuple(int(v) for v in self.backbone_blocks)
         self.vibro_widths = tuple(int(v) for v in self.vibro_widths)

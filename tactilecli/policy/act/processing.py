@@ -11,13 +11,14 @@ and a resumed run repeats the same draws.
 from __future__ import annotations
 
 import math
+
 import numpy as np
 import torch
 import torch.nn.functional as F
 
 from tactilecli.features.normalizer import Normalizer
-from tactilecli.policy.act.keys import ACTION, ACTION_IS_PAD, CAMERAS, CONTEXT, EXT, MEL, OBJECT_XYZ, QPOS, TCP, WRIST
 from tactilecli.policy.act.configuration import PolicyTrainConfig
+from tactilecli.policy.act.keys import ACTION, ACTION_IS_PAD, CAMERAS, CONTEXT, EXT, MEL, OBJECT_XYZ, QPOS, TCP, WRIST
 
 __all__ = ["Normalizer", "augment_batch", "images_to_tensor", "make_batch"]
 
