@@ -26,12 +26,12 @@ import torch
 
 from tactilecli.config import apply_overrides, coerce, flatten_overrides
 from tactilecli.errors import ConfigError, ModelError
+from tactilecli.features.normalizer import Normalizer
 from tactilecli.jsonio import read_json, write_json
 from tactilecli.policy.act.configuration import ContextKind, PolicyConfig, preset_config, resolve_obs
-from tactilecli.policy.act.modeling import ContextACT
-from tactilecli.features.normalizer import Normalizer
-from tactilecli.policy.act.processing import augment_batch, make_batch
 from tactilecli.policy.act.keys import ACTION, ACTION_IS_PAD, OBJECT_XYZ, QPOS, SEGMENT, TCP
+from tactilecli.policy.act.modeling import ContextACT
+from tactilecli.policy.act.processing import augment_batch, make_batch
 from tactilecli.policy.checkpoint import (
     load_anchors,
     load_checkpoint,
@@ -201,7 +201,8 @@ def train_policy(
     torch.manual_seed(cfg.seed)
     model = ContextACT(cfg.model).to(dist.device)
     optim = torch.optim.Adam(model.parameters(), lr=tcfg.lr, weight_decay=tcfg.weight_decay)
-    start, history = 0, []
+    start = 0
+    history: list[dict[str, Any]] = []
     if resume and (out / "checkpoints" / "last.safetensors").is_file():
         last, history = load_checkpoint(out, model, optim)
         start = last + 1

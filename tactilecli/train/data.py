@@ -166,7 +166,7 @@ def collate(
     order, drawn with ``generator``: cheaper steps, and a different view of each trial per step.
     """
     ds = index.dataset
-    picks = [_sample_windows(index.ep[p], windows_per_ep, generator) for p in positions] if windows_per_ep > 0 \
+    picks: list[np.ndarray | slice] = [_sample_windows(index.ep[p], windows_per_ep, generator) for p in positions] if windows_per_ep > 0 \
         else [slice(None)] * len(positions)
     rows = [index.rows[p][k] for p, k in zip(positions, picks)]
     lengths = [len(r) for r in rows]

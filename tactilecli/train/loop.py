@@ -10,7 +10,6 @@ DDP (gloo on CPU, NCCL on GPU), rank 0 writes the files.
 
 from __future__ import annotations
 
-import math
 import os
 import time
 from contextlib import nullcontext
@@ -23,14 +22,14 @@ import torch
 from tactilecli.config import to_dict
 from tactilecli.dataset import Dataset, open_dataset
 from tactilecli.errors import ConfigError, DatasetError, ModelError
-from tactilecli.labels import AXES, AXIS_CLASSES
+from tactilecli.features.normalizer import Normalizer
 from tactilecli.jsonio import read_json, write_json
+from tactilecli.labels import AXES, AXIS_CLASSES
 from tactilecli.models import TactileRepModel, ce_loss, triplet_loss
 from tactilecli.progress import ProgressFn
 from tactilecli.text import TRAINING_PROMPTS, embed_texts, model_id
 from tactilecli.train.checkpoint import RUN_FORMAT, load_state, save_state, write_tensors
 from tactilecli.train.config import resolve_config
-from tactilecli.features.normalizer import Normalizer
 from tactilecli.train.data import build_index, collate, stratified_split
 from tactilecli.train.distributed import Dist
 from tactilecli.train.predict import accuracy, classify, predict
@@ -53,11 +52,6 @@ def class_anchor_texts() -> dict[str, torch.Tensor]:
 
 def _as_dataset(dataset: Dataset | str | os.PathLike[str]) -> Dataset:
     return dataset if isinstance(dataset, Dataset) else open_dataset(dataset)
-
-
-def _lr_at(cfg_lr: float, epoch: int, epochs: int) -> float:
-    """Cosine annealing (CosineAnnealingLR, T_max = epochs, eta_min 0) at the start of ``epoch``."""
-    return cfg_lr * 0.5 * (1.0 + math.cos(math.pi * epoch / epochs))
 
 
 def _noise_scale(anneal: float, epoch: int, epochs: int) -> float:
@@ -127,7 +121,8 @@ def train_rep(
     }
 
     # ---- run folder -----------------------------------------------------------------------
-    start_epoch, history = 0, []
+    start_epoch = 0
+    history: list[dict[str, Any]] = []
     if rank == 0:
         _prepare_run(run, config, resume)
     dist.start()
@@ -139,7 +134,7 @@ def train_rep(
     model.channels_last = tcfg.channels_last
     if tcfg.compile:
         for name in list(model.encoders):
-            model.encoders[name] = torch.compile(model.encoders[name])  # type: ignore[assignment]
+            model.encoders[name] = torch.compile(model.encoders[name])
     optim = torch.optim.Adam(model.parameters(), lr=tcfg.lr, weight_decay=tcfg.weight_decay)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(optim, T_max=tcfg.epochs)
     dist.barrier()

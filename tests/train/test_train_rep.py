@@ -13,8 +13,8 @@ from safetensors.numpy import load_file
 
 from tactilecli.dataset import open_dataset
 from tactilecli.errors import ConfigError, DatasetError
-from tactilecli.train import resolve_config, train_rep
 from tactilecli.features.normalizer import Normalizer
+from tactilecli.train import resolve_config, train_rep
 from tactilecli.train.data import build_index, collate, stratified_split
 from tests.train.synth import make_dataset
 
@@ -167,7 +167,7 @@ def test_stratified_split_properties(keys: list[int], seed: int) -> None:
     train, val = stratified_split(tuples, 0.2, seed)
     assert sorted(train + val) == list(range(len(keys)))
     groups = {k: [i for i, kk in enumerate(keys) if kk == k] for k in set(keys)}
-    for k, members in groups.items():
+    for members in groups.values():
         assert any(i in train for i in members)  # a configuration always keeps a training trial
     want = round(0.2 * len(keys))
     assert len(val) <= want
