@@ -22,10 +22,10 @@ class _Progress:
         self.stack = stack
         self.disable = disable
         self.advance: Any = None
-        self.done = 0
+        self.done: float = 0
         self.phase = ""
 
-    def __call__(self, done: int, total: int | None, status: str) -> None:
+    def __call__(self, done: float, total: int | None, status: str) -> None:
         phase = "hashing" if status == "hashing" else "ingesting"
         if self.advance is None or (phase == "ingesting" and self.phase != "ingesting"):
             if status in ("hashing", "up to date"):

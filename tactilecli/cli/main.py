@@ -28,7 +28,7 @@ from tactilecli.cli._common import STATE, console
 try:  # typer >= 0.20 carries its own copy of click
     from typer._click import exceptions as _click_exc
 except ImportError:  # pragma: no cover - older typer on click
-    from click import exceptions as _click_exc  # type: ignore[no-redef]
+    from click import exceptions as _click_exc  # type: ignore[no-redef]  # the same module, older typer
 
 #: Exit code of a usage error (documented in docs/architecture.md and the user guide).
 USAGE_EXIT = 1
@@ -71,7 +71,7 @@ def _clean(message: str) -> str:
     return message[:1].lower() + message[1:]
 
 
-def usage_line(exc: Exception, args: Sequence[str]) -> str:
+def usage_line(exc: _click_exc.ClickException, args: Sequence[str]) -> str:
     """One line for a usage error: what was wrong, where, and what was expected."""
     ctx = getattr(exc, "ctx", None)
     where = f" (see `{ctx.command_path} --help`)" if ctx is not None else ""
@@ -113,7 +113,7 @@ def usage_line(exc: Exception, args: Sequence[str]) -> str:
 class _App(TyperGroup):
     """The root group: usage errors become the toolkit's one line and exit code 1."""
 
-    def main(self, args: Sequence[str] | None = None, prog_name: str | None = None,  # type: ignore[override]
+    def main(self, args: Sequence[str] | None = None, prog_name: str | None = None,  # type: ignore[override]  # Click: overloads
              complete_var: str | None = None, standalone_mode: bool = True, **extra: Any) -> Any:
         argv = list(sys.argv[1:] if args is None else args)
         _plain_help(self)
@@ -167,8 +167,8 @@ def _flags_show_as_flags() -> None:
             return None
         return original(self, ctx)
 
-    display_type_rich._tactilecli = True  # type: ignore[attr-defined]
-    TyperOption.display_type_rich = display_type_rich  # type: ignore[method-assign]
+    display_type_rich._tactilecli = True  # type: ignore[attr-defined]  # marks the patch
+    TyperOption.display_type_rich = display_type_rich  # type: ignore[method-assign]  # the patch
 
 
 def _flags_need_no_pydantic() -> None:
@@ -188,12 +188,12 @@ def _flags_need_no_pydantic() -> None:
     def get_runtime_param(self: Any) -> Any:
         desc = getattr(self, "type_descriptor", None)
         if (getattr(self, "_runtime_param", 1) is None and getattr(self, "is_flag", False)
-                and getattr(desc, "annotation", None) is bool):
+                and desc is not None and getattr(desc, "annotation", None) is bool):
             self._runtime_param = passthrough(annotation=bool, parameter_info=desc.parameter_info)
         return original(self)
 
-    get_runtime_param._tactilecli = True  # type: ignore[attr-defined]
-    _TyperParameter.get_runtime_param = get_runtime_param  # type: ignore[method-assign]
+    get_runtime_param._tactilecli = True  # type: ignore[attr-defined]  # marks the patch
+    _TyperParameter.get_runtime_param = get_runtime_param  # type: ignore[method-assign]  # the patch
 
 
 _flags_show_as_flags()
@@ -244,15 +244,7 @@ def _root(
 
 def _register_all() -> None:
     for name in COMMAND_MODULES:
-        qualified = f"tactilecli.cli.{name}"
-        try:
-            module = importlib.import_module(qualified)
-        except ModuleNotFoundError as exc:
-            # A command module that is not written yet; any other missing module is a real error.
-            if exc.name == qualified:
-                continue
-            raise
-        module.register(app, GROUPS)
+        importlib.import_module(f"tactilecli.cli.{name}").register(app, GROUPS)
 
 
 _register_all()

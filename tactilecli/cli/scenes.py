@@ -38,7 +38,7 @@ def demos(
     with lazy_progress(f"demos {task}", as_json) as on_progress:  # drawn once the inputs are checked
         index = record_demos(task, out, episodes=episodes, objects=objects.value, jobs=jobs, seed=seed,
                              image_size=(image_size, image_size), render=cameras, on_progress=on_progress)
-    console.print(f"{len(index['episodes'])} episodes in {out} (expert success {index['expert_success']:.0%})")  # type: ignore[arg-type]
+    console.print(f"{len(index['episodes'])} episodes in {out} (expert success {index['expert_success']:.0%})")
     if as_json:
         emit_json(index)
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import wave
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
@@ -71,7 +71,7 @@ def capture_cmd(
     console.print(f"capturing {spec.object_id if spec else '(no object)'} with --driver {driver}: "
                   f"{len(schedule)} procedures, {schedule.duration_s:.1f} s")
     with progress_bar("capture", schedule.duration_s, disable=as_json) as advance:
-        state = {"n": 0, "ep": "transit"}
+        state: dict[str, Any] = {"n": 0, "ep": "transit"}
         ep_topic, wrench_topic = TOPICS["ep_event"][0], TOPICS["wrench"][0]
 
         def observe(topic: str, t_ns: int, payload: object) -> None:
@@ -82,11 +82,11 @@ def capture_cmd(
                 if state["n"] % 100 == 0:
                     advance(1.0, status=state["ep"])
 
-        path = capture_trial(spec, out, seed=seed, driver=driver, eps=eps, preset=preset,  # type: ignore[arg-type]
+        path = capture_trial(spec, out, seed=seed, driver=driver, eps=eps, preset=preset,
                              robot_host=robot, mic=mic, config=config,
                              observers=(observe,) if decoder is None else (observe, decoder))
         advance(max(schedule.duration_s - int(state["n"]) // 100, 0.0), status="done")
-    result = {"path": str(path), "driver": driver, "object": spec.to_dict() if spec else None, "seed": seed,
+    result: dict[str, Any] = {"path": str(path), "driver": driver, "object": spec.to_dict() if spec else None, "seed": seed,
               "eps": list(schedule.eps), "duration_s": round(schedule.duration_s, 3),
               "bytes": path.stat().st_size}
     if decoder is not None:
@@ -114,7 +114,7 @@ def catalogue_cmd(
     from tactilecli.world.catalogue import axis_distribution, containers, plan_trials
 
     plans = plan_trials("paper")
-    rows: dict[str, dict[str, object]] = {}
+    rows: dict[str, dict[str, Any]] = {}
     for p in plans:
         key = f"{p.obj.object_id}:{p.obj.content}-{p.obj.fill}"
         r = rows.setdefault(key, {"name": key, "object_id": p.obj.object_id, "content": p.obj.content,
@@ -123,7 +123,7 @@ def catalogue_cmd(
                                   "radius_m": p.obj.radius_m, "height_m": p.obj.height_m,
                                   "total_mass_kg": round(p.obj.total_mass_kg, 4),
                                   "trials": {"train": 0, "seen": 0, "unseen": 0}})
-        r["trials"][p.split] += 1  # type: ignore[index]
+        r["trials"][p.split] += 1
     doc = {"containers": {cid: c.to_dict() for cid, c in containers().items()}, "objects": list(rows.values()),
            "distribution": axis_distribution(plans)}
     if as_json:
@@ -139,10 +139,10 @@ def catalogue_cmd(
         extra = f" {str(r['substance']):<16} {str(r['content_substance']):<14}" if wide else ""
         console.print(
             f"{str(r['name']):<{name_w}} {str(r['material']):<8} {str(r['rigidity']):<10}{extra} "
-            f"{float(r['radius_m']) * 1e3:>4.0f} {float(r['height_m']) * 1e3:>4.0f} "  # type: ignore[arg-type]
-            f"{float(r['total_mass_kg']) * 1e3:>5.0f} {t['train']:>5} {t['seen']:>4} {t['unseen']:>6}",  # type: ignore[index]
+            f"{float(r['radius_m']) * 1e3:>4.0f} {float(r['height_m']) * 1e3:>4.0f} "
+            f"{float(r['total_mass_kg']) * 1e3:>5.0f} {t['train']:>5} {t['seen']:>4} {t['unseen']:>6}",
             markup=False, highlight=False, soft_wrap=True)
-    n = {k: sum(int(r["trials"][k]) for r in rows.values()) for k in ("train", "seen", "unseen")}  # type: ignore[index]
+    n = {k: sum(int(r["trials"][k]) for r in rows.values()) for k in ("train", "seen", "unseen")}
     console.print(f"{len(rows)} configurations; trials (preset paper): train {n['train']}, seen {n['seen']}, "
                   f"unseen {n['unseen']}", markup=False, highlight=False, soft_wrap=True)
 

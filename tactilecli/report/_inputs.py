@@ -162,9 +162,9 @@ def _runs_of_experiment(path: Path, suite: str, doc: dict[str, Any] | None = Non
     if not runs_dir.is_dir():
         variant_dirs: dict[Path, str] = {}
         for v in (doc or {}).get("variants", []):
-            run = (path / str(v.get("run", ""))).resolve()
-            if v.get("run") and run.is_dir():
-                variant_dirs.setdefault(run, str(v.get("name")))
+            run_dir = (path / str(v.get("run", ""))).resolve()
+            if v.get("run") and run_dir.is_dir():
+                variant_dirs.setdefault(run_dir, str(v.get("name")))
         runs = []
         for run_dir, name in variant_dirs.items():
             for seed_dir in sorted(p for p in run_dir.iterdir() if p.is_dir() and _SEED_DIR.match(p.name)):

@@ -38,7 +38,7 @@ EP_COLOURS: dict[str, str] = {
 }
 
 
-def _plt():  # type: ignore[no-untyped-def]
+def _plt():
     import matplotlib
 
     matplotlib.use("Agg", force=True)
@@ -47,7 +47,7 @@ def _plt():  # type: ignore[no-untyped-def]
     return plt
 
 
-def _save(fig, out: Path) -> Path:  # type: ignore[no-untyped-def]
+def _save(fig, out: Path) -> Path:
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=DPI, bbox_inches="tight")
     _plt().close(fig)

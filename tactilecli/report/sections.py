@@ -14,6 +14,7 @@ from tactilecli.labels import AXES
 from tactilecli.report import figures as fig
 from tactilecli.report._aggregate import (
     COLUMNS,
+    Stat,
     group_runs,
     pool_accuracies,
     pool_confusion,
@@ -119,29 +120,31 @@ def accuracy(inputs: Inputs, out: Path) -> Section:
         sec.tables.append(table)
     groups = {k: v for k, v in group_runs(inputs.runs).items() if any(r.evals for r in v)}
     if groups:
-        variants, refs = [], []
+        run_variants: list[tuple[str, dict[str, dict[str, Stat]]]] = []
+        run_refs: list[dict[str, dict[str, tuple[float, float]]] | None] = []
         table = Table("runs-accuracy", "Runs: per-axis accuracy (RUN/eval)", _HEAD,
                       note="Runs in DIR/<variant>/seed<k>/ folders are pooled as seeds of <variant>. Italic rows: the "
                            "paper's row of the same name, else its full model.")
         for group_label, runs in groups.items():
             label = run_name(group_label, runs)
-            by_split = {}
+            by_split: dict[str, dict[str, Stat]] = {}
             ref = match_variant(group_label) or match_variant("ours")
             for split in ("seen", "unseen", *sorted({s for r in runs for s in r.evals} - {"seen", "unseen"})):
                 docs = [r.evals[split] for r in runs if split in r.evals]
                 if not docs:
                     continue
-                stats = pool_accuracies(docs)
-                by_split[split] = stats
-                _acc_row(table, f"{label} ({_SPLIT_TAG.get(split, split)})", stats)
+                pooled = pool_accuracies(docs)
+                by_split[split] = pooled
+                _acc_row(table, f"{label} ({_SPLIT_TAG.get(split, split)})", pooled)
                 base = pool_accuracies(docs, "majority_baseline")
                 if base:
                     _acc_row(table, f"  majority baseline ({_SPLIT_TAG.get(split, split)})", base)
                 if ref is not None and split in ("seen", "unseen"):
                     _paper_row(table, ref, split)
-            variants.append((label, by_split))
-            refs.append(_paper_dict(ref))
-        png = fig.accuracy_bars(variants, out / "figures" / "accuracy-runs.png", title="runs: per-axis accuracy", paper=refs)
+            run_variants.append((label, by_split))
+            run_refs.append(_paper_dict(ref))
+        png = fig.accuracy_bars(run_variants, out / "figures" / "accuracy-runs.png", title="runs: per-axis accuracy",
+                                paper=run_refs)
         sec.figures.append((png, "Runs: per-axis accuracy, seen and unseen; diamonds: the paper's full model "
                                  "(or the matching ablation row)."))
         sec.tables.append(table)
@@ -166,21 +169,21 @@ def confusion(inputs: Inputs, out: Path) -> Section:
 
 
 def training(inputs: Inputs, out: Path) -> Section:
-    runs = [r for r in inputs.runs if r.metrics and r.metrics["epochs"]]
+    runs = [(r, r.metrics["epochs"]) for r in inputs.runs if r.metrics and r.metrics["epochs"]]
     if not runs:
         raise Omitted("no RUN/metrics.json with epochs among the inputs")
     sec = Section("training", "Training")
-    png = fig.training_curves([(f"{r.label}" + (f" seed{r.seed}" if r.seed is not None else ""), r.metrics["epochs"]) for r in runs],
+    png = fig.training_curves([(f"{r.label}" + (f" seed{r.seed}" if r.seed is not None else ""), epochs) for r, epochs in runs],
                               out / "figures" / "training.png")
     sec.figures.append((png, "Training loss and validation accuracy (axis average) per epoch."))
     table = Table("training", "Training: last epoch",
                   ("Run", "Model", "Epochs", "Loss", "Val. acc. (avg.)", "Time (s)"))
-    for r in runs:
-        last = r.metrics["epochs"][-1]
-        total = sum(float(e.get("time_s") or 0.0) for e in r.metrics["epochs"])
+    for r, epochs in runs:
+        last = epochs[-1]
+        total = sum(float(e.get("time_s") or 0.0) for e in epochs)
         val = (last.get("val_accuracy") or {}).get("mean")
         table.add(str(r.path.name if r.seed is None else f"{r.label}/seed{r.seed}"), _model_summary(r.config),
-                  str(len(r.metrics["epochs"])),
+                  str(len(epochs)),
                   "–" if last.get("loss") is None else f"{last['loss']:.4f}", fmt_mean_std(val), f"{total:.1f}")
     sec.tables.append(table)
     return sec

@@ -147,13 +147,13 @@ class AudioEngine:
         ceramic = SURFACES["ceramic"]["modes"]
         tgain = np.array([g * (0.3 + 0.7 * abs(math.sin((k + 1) * math.pi * (tx - 0.2) / 0.7)
                                                  * math.cos((k + 1) * math.pi * ty / 0.8)))
-                          for k, (_, _, g) in enumerate(table)])  # type: ignore[misc]
-        cgain = np.array([g for _, _, g in ceramic])  # type: ignore[misc]
-        tf = np.array([f for f, _, _ in table]) * (1 + 0.01 * self.rng.standard_normal(len(table)))  # type: ignore[misc]
-        cf = np.array([f for f, _, _ in ceramic]) * (1 + 0.005 * self.rng.standard_normal(len(ceramic)))  # type: ignore[misc]
+                          for k, (_, _, g) in enumerate(table)])
+        cgain = np.array([g for _, _, g in ceramic])
+        tf = np.array([f for f, _, _ in table]) * (1 + 0.01 * self.rng.standard_normal(len(table)))
+        cf = np.array([f for f, _, _ in ceramic]) * (1 + 0.005 * self.rng.standard_normal(len(ceramic)))
         freqs += [tf, cf, np.array([cavity_frequency(obj)])]
-        decays += [1.0 / (np.pi * tf * np.array([e for _, e, _ in table])),  # type: ignore[misc]
-                   1.0 / (np.pi * cf * np.array([e for _, e, _ in ceramic])),  # type: ignore[misc]
+        decays += [1.0 / (np.pi * tf * np.array([e for _, e, _ in table])),
+                   1.0 / (np.pi * cf * np.array([e for _, e, _ in ceramic])),
                    np.array([25.0 / (np.pi * freqs[-1][0])])]  # cavity Q ~ 25
         self.freq = np.concatenate(freqs)
         self.decay = np.minimum(np.concatenate(decays), 4.0)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TypedDict
 
 import numpy as np
 
@@ -32,9 +33,15 @@ SPEED_OF_SOUND = 343.0
 XI = 1.8412  # first root of J1'
 NECK_LENGTH_M = 0.02
 
+class Surface(TypedDict):
+    youngs_pa: float
+    poisson: float
+    modes: tuple[tuple[float, float, float], ...]
+
+
 #: Surfaces the container is tapped on: effective modulus (Pa), Poisson ratio, modes
 #: (Hz, loss factor, relative gain) of the surface near the contact.
-SURFACES: dict[str, dict[str, object]] = {
+SURFACES: dict[str, Surface] = {
     "table": {"youngs_pa": 11e9, "poisson": 0.35,
               "modes": ((185.0, 0.04, 1.0), (330.0, 0.04, 0.8), (560.0, 0.035, 0.6), (910.0, 0.03, 0.4))},
     "ceramic": {"youngs_pa": 150e9, "poisson": 0.25,
@@ -195,7 +202,7 @@ def impact(spec: ObjectSpec, velocity_m_s: float, surface: str = "table") -> Imp
     v = max(float(velocity_m_s), 1e-4)
     surf = SURFACES[surface]
     e1 = (1 - 0.3**2) / spec.youngs_pa
-    e2 = (1 - float(surf["poisson"]) ** 2) / float(surf["youngs_pa"])  # type: ignore[arg-type]
+    e2 = (1 - float(surf["poisson"]) ** 2) / float(surf["youngs_pa"])
     e_star = 1.0 / (e1 + e2)
     m = spec.total_mass_kg + FINGER_MASS_KG
     t_h = 2.87 * (m**2 / (CONTACT_RADIUS_M * e_star**2 * v)) ** 0.2

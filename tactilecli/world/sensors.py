@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 from scipy.signal import bilinear, butter, lfilter, lfilter_zi
@@ -131,8 +132,8 @@ class SensorModel:
         self.fill_com = np.array([0.0, 0.0, H - gd - fill_h / 2])
         m_c = obj.content_mass_kg
         # liquid: slosh mode; granular: friction-damped bed; solid: a piece with play
-        self.slosh = None
-        self.grain = None
+        self.slosh: list[tuple[float, float, float, np.ndarray, np.ndarray]] | None = None
+        self.grain: tuple[float, float, float, np.ndarray, np.ndarray] | None = None
         if obj.viscosity_m2_s > 0 and m_c > 0:
             # one first mode per horizontal axis of the container (equal for round bodies)
             self.slosh = [(m1, f, z, *_oscillator(f, z)) for m1, f, z in physics.slosh_modes(obj)]
@@ -184,7 +185,7 @@ class SensorModel:
             self.prev_pos = np.repeat(p[:1], 2, axis=0)
             self.prev_rot = np.repeat(R[:1], 2, axis=0)
         p_ext = np.concatenate([self.prev_pos, p])
-        R_ext = np.concatenate([self.prev_rot, R])  # type: ignore[list-item]
+        R_ext = np.concatenate([self.prev_rot, R])
         com = p_ext + np.einsum("nij,j->ni", R_ext, self.cont_com)
         acc = (com[2:] - 2 * com[1:-1] + com[:-2]) / dt**2  # (n, 3)
         vel = (p_ext[2:] - p_ext[1:-1]) / dt
@@ -209,10 +210,10 @@ class SensorModel:
         exc_parts: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
         if self.slosh is not None:
             x = np.empty((n, 2))
-            for k, (m1, f, z, b, a) in enumerate(self.slosh):
+            for k, (_m1, _f, _z, b, a) in enumerate(self.slosh):
                 x[:, k], self.osc_zi[k] = lfilter(b, a, lat[:, k], zi=self.osc_zi[k])
-            xd = np.gradient(x, dt, axis=0) if n > 1 else np.zeros_like(x)
-            for k, (m1, f, z, b, a) in enumerate(self.slosh):
+            xd = np.asarray(np.gradient(x, dt, axis=0)) if n > 1 else np.zeros_like(x)  # one axis: one array
+            for k, (m1, f, z, _b, _a) in enumerate(self.slosh):
                 w = 2 * math.pi * f
                 force_c[:, k] += m1 * (w * w * x[:, k] + 2 * z * w * xd[:, k])
             m1 = 0.5 * (self.slosh[0][0] + self.slosh[1][0])
@@ -228,7 +229,7 @@ class SensorModel:
             x = np.empty((n, 2))
             for k in range(2):
                 x[:, k], self.osc_zi[k] = lfilter(b, a, u[:, k], zi=self.osc_zi[k])
-            xd = np.gradient(x, dt, axis=0) if n > 1 else np.zeros_like(x)
+            xd = np.asarray(np.gradient(x, dt, axis=0)) if n > 1 else np.zeros_like(x)  # one axis: one array
             force_c[:, :2] += mob * (w * w * x + 2 * z * w * xd)
             force_c[:, 2] += mob * load_c[:, 2]
             m_rigid -= mob
@@ -269,7 +270,7 @@ class SensorModel:
             k = max(int(round(imp.duration_s * MOTION_RATE)), 1)
             shape = np.sin(np.pi * (np.arange(k) + 0.5) / k)
             shape *= imp.impulse_ns / (shape.sum() * dt)
-            end = min(i + k, n)
+            end = min(int(i) + k, n)
             contact_f[i:end] += shape[: end - i]
             exc_parts.append((np.array([i]), np.array([imp.impulse_ns]), np.array([imp.duration_s]),
                               np.array([2 if surface == "ceramic" else 1])))
@@ -391,7 +392,7 @@ class SensorModel:
         vel6 = np.c_[lin, ang]
         return SensorOutput(stamps, wrench, vel6, finger_f[pick], to_int16(audio), audio_t0, wrench_k)
 
-    def _rattles(self, lat: np.ndarray, free: np.ndarray) -> tuple[np.ndarray, ...] | None:
+    def _rattles(self, lat: np.ndarray, free: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
         """Wall impacts of a solid piece with play: each reversal of the lateral load throws it
         across the gap (flight time sqrt(2 gap / a), impact speed sqrt(2 gap a))."""
         obj = self.obj
@@ -424,7 +425,18 @@ class SensorModel:
         return (i, np.array(j_all), np.full(i.size, 2e-4), np.zeros(i.size))
 
 
-def simulate_sensors(obj: ObjectSpec, motion: Motion, events: Sequence[object] = (), *,
+class _EpEvent(Protocol):
+    """What simulate_sensors reads of an EP event (e.g. tactilecli.recording.types.EpEvent)."""
+
+    @property
+    def t_ns(self) -> int: ...
+    @property
+    def ep(self) -> object: ...
+    @property
+    def kind(self) -> str: ...
+
+
+def simulate_sensors(obj: ObjectSpec, motion: Motion, events: Sequence[_EpEvent] = (), *,
                      sample_rate: int = SAMPLE_RATE, n_mics: int = 2, seed: int = 0,
                      grasp_depth_m: float = 0.025, mic_phase_rad: float = 0.0,
                      table_xy: tuple[float, float] | None = None) -> SensorOutput:
@@ -440,10 +452,10 @@ def simulate_sensors(obj: ObjectSpec, motion: Motion, events: Sequence[object] =
                         table_xy=table_xy if table_xy is not None else (float(motion.position[0, 0]),
                                                                         float(motion.position[0, 1])))
     cuts: list[tuple[int, str]] = [(0, "transit")]
-    for ev in sorted(events, key=lambda e: int(getattr(e, "t_ns"))):
-        i = int(round((int(getattr(ev, "t_ns")) - motion.t0_ns) / 1e6))
+    for ev in sorted(events, key=lambda e: int(e.t_ns)):
+        i = int(round((int(ev.t_ns) - motion.t0_ns) / 1e6))
         i = min(max(i, 0), motion.n)
-        cuts.append((i, str(getattr(ev, "ep")) if getattr(ev, "kind") == "begin" else "transit"))
+        cuts.append((i, str(ev.ep) if ev.kind == "begin" else "transit"))
     cuts.append((motion.n, "transit"))
     outs = []
     for (i0, ep), (i1, _) in zip(cuts[:-1], cuts[1:]):

@@ -298,8 +298,8 @@ def check_plan(
             for length, t in step.strokes():
                 limits.check_cartesian_stroke(what, length, t)
             if xyz is not None:
-                for off, _ in step.waypoints:
-                    limits.check_workspace(what, [a + b for a, b in zip(xyz, off)])
+                for offset, _ in step.waypoints:
+                    limits.check_workspace(what, [a + b for a, b in zip(xyz, offset)])
         elif isinstance(step, Squeeze):
             limits.check_force(what, "grasp_force_n", step.force_n, grasp=True)
             if 2.0 * step.depth_m / step.speed_m_s > step.cycle_s + 1e-9:

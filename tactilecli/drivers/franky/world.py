@@ -109,7 +109,7 @@ class WorldMicrophone:
             return []
         data = np.concatenate(self._samples) if len(self._samples) > 1 else self._samples[0]
         out = []
-        for b in range(n_blocks):
+        for _ in range(n_blocks):
             i0 = self._sent - (self._have - data.shape[0])
             out.append(AudioBlock(t_ns=self._t0_ns + round(self._sent * 1e9 / self.sample_rate),
                                   samples=data[i0 : i0 + BLOCK].copy()))
@@ -220,12 +220,12 @@ class WorldAugmentedRobot:
             if grid.size:
                 from tactilecli.world.sensors import Motion
 
-                pos = np.stack([np.interp(grid, t, np.array([s[1][i] for s in states])) for i in range(3)], axis=1)
+                tcp = np.stack([np.interp(grid, t, np.array([s[1][i] for s in states])) for i in range(3)], axis=1)
                 near = np.clip(np.searchsorted(t, grid), 0, len(t) - 1)
                 rot = np.stack([states[k][2] for k in near])
                 width = np.interp(grid, t, np.array([s[3] for s in states]))
                 ep = procedure.ep if procedure.ep != TRANSIT else "transit"
-                world = self._model.step(Motion(int(grid[0]), pos, rot, width), ep)
+                world = self._model.step(Motion(int(grid[0]), tcp, rot, width), ep)
                 self._last_ms = int(grid[-1])
                 self.microphone.push(int(world.audio_t0_ns), world.audio)
         if world is None and buf.joints:
