@@ -3,7 +3,14 @@ from __future__ import annotations
 import pytest
 
 from tactilecli.errors import ConfigError
-from tactilecli.policy.act.configuration import PRESETS, ACTConfig, ContextKind, PolicyConfig, PolicyTrainConfig, preset_config
+from tactilecli.policy.act.configuration import (
+    PRESETS,
+    ACTConfig,
+    ContextKind,
+    PolicyConfig,
+    PolicyTrainConfig,
+    preset_config,
+)
 
 
 @pytest.mark.parametrize("kind", list(ContextKind))
