@@ -1,6 +1,6 @@
 # tactilecli: two commands for a fresh machine.
 #   make demo   set up .venv, run the whole representation pipeline on the embedded default
-#   make test   set up .venv, run the test suite
+#   make test   set up .venv, run the lint gates (make lint: ruff, mypy), then the test suite
 SHELL := /bin/bash
 PYTHON ?= python3
 VENV := .venv
@@ -30,12 +30,12 @@ demo: venv
 	$(VENV)/bin/tactilecli demo --out $(DEMO_OUT) --jobs $(JOBS)
 
 # ruff (pyflakes, bugbear, isort, pyupgrade) and mypy, configured in pyproject.toml; mypy keeps
-# its cache in .mypy_cache (a cold run takes about a minute, a warm one seconds).
+# its cache in .mypy_cache (cold: about a minute of CPU, mostly torch's and numpy's stubs; warm: 2 s).
 lint: venv
 	$(PY) -m ruff check tactilecli tests benchmarks
 	$(PY) -m mypy
 
-test: venv
+test: lint
 	$(PY) -m pytest -n $(JOBS) --dist loadgroup -q
 
 bench: venv
