@@ -494,39 +494,10 @@ class RecordingWriter:
             )
         if n == 0:
             return
-        if t.min() < 0 or t.max() > _MAX_T_NS:
-            raise RecordingError(f"{TOPICS[role][0]} series: timestamps must lie in 0..{_MAX_T_NS} ns")
-        if self._first_stamp is None:
-            self._stamp(int(t[0]), TOPICS[role][0])
-        if self._first_stamp and not t.all():
-            self._stamp(0, TOPICS[role][0])
-        cid = self._role(role)
-        st, length, frame = _cdr.vector6_struct(frame_id)
-        size = st.size
-        # One structured array of whole Message records: head | CDR prefix | 6 float64.
-        rec = np.zeros(n, dtype=np.dtype([("head", "V31"), ("prefix", f"V{size - 31 - 48}"), ("v", "<f8", (6,))]))
-        proto = st.pack(5, length, cid, 0, 0, 0, _CDR_LE, 0, 0, len(frame), frame, 0, 0, 0, 0, 0, 0)
-        raw = np.frombuffer(proto, dtype=np.uint8)
-        view = rec.view(np.uint8).reshape(n, size)
-        view[:] = raw
-        seq0 = self._seq[cid]
-        self._seq[cid] = seq0 + n
-        view[:, 11:15] = (
-            (np.arange(seq0, seq0 + n, dtype=np.uint64) & 0xFFFFFFFF).astype("<u4").view(np.uint8).reshape(n, 4)
-        )
-        tb = t.astype("<u8").view(np.uint8).reshape(n, 8)
-        view[:, 15:23] = tb
-        view[:, 23:31] = tb
-        sec, nsec = np.divmod(t, _NS)
-        view[:, 35:39] = sec.astype("<i4").view(np.uint8).reshape(n, 4)
-        view[:, 39:43] = nsec.astype("<u4").view(np.uint8).reshape(n, 4)
-        rec["v"][:, :3] = av
-        rec["v"][:, 3:] = bv
-        blob = rec.tobytes()
+        cid, records = self.pack_vector6_series(role, t, av, bv, frame_id=frame_id)
         add = self._add
-        tl = t.tolist()
-        for i in range(n):
-            add(cid, tl[i], blob[i * size : (i + 1) * size])
+        for ti, record in zip(t.tolist(), records):
+            add(cid, ti, record)
 
     def write_wrench_series(self, t_ns: Any, force: Any, torque: Any, *, frame_id: str = "base") -> None:
         """Many WrenchStamped at once. t_ns: int64 [n]; force, torque: float64 [shape=(n, 3)]."""
