@@ -255,9 +255,32 @@ def experiment_cmd(
     console.print(f"experiment: [bold]{escape(str(out))}[/]", soft_wrap=True)
 
 
+@cli_command
+def experiment_merge_cmd(
+    inputs: Annotated[list[Path], typer.Argument(
+        metavar="INPUT", help="Experiment outputs to merge: experiment.json files, suite folders or "
+                                 "`experiment all` folders (two or more).", show_default=False)],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Folder of the merged experiment.json and table.md "
+                                                          "(one <suite>/ each when there are several suites).")],
+    json_out: JsonOpt = False,
+) -> None:
+    """Merge experiments run apart (other seeds, another session) into one table per suite."""
+    from tactilecli.evaluate import merge_experiments
+
+    docs = merge_experiments(inputs, out)
+    if json_out:
+        emit_json(docs)
+        return
+    for name in docs:
+        folder = Path(out) / name if len(docs) > 1 else Path(out)
+        console.print((folder / "table.md").read_text())
+    console.print(f"merged: [bold]{escape(str(out))}[/]", soft_wrap=True)
+
+
 def register(app: typer.Typer, groups: dict[str, typer.Typer]) -> None:
     app.command("train-rep")(train_rep_cmd)
     app.command("evaluate")(evaluate_cmd)
     app.command("decode")(decode_cmd)
     app.command("embed")(embed_cmd)
     app.command("experiment")(experiment_cmd)
+    app.command("experiment-merge")(experiment_merge_cmd)

@@ -11,6 +11,7 @@ _EXPORTS: dict[str, str] = {
     "decode": "tactilecli.evaluate.inference",
     "embed": "tactilecli.evaluate.inference",
     "evaluate": "tactilecli.evaluate.inference",
+    "merge_experiments": "tactilecli.evaluate.experiment",
     "run_experiment": "tactilecli.evaluate.experiment",
     "run_suites": "tactilecli.evaluate.experiment",
     "summarise": "tactilecli.evaluate.experiment",

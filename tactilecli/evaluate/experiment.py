@@ -19,15 +19,15 @@ killed run is continued with ``resume``.
 configuration once (the full model is also the modality suite's "all three", the selection
 suite's top-K and the CE suite's "ours"): ``DIR/runs/<suite>-<variant>/seed<k>/`` and one
 ``DIR/<suite>/experiment.json`` + ``table.md`` per suite, whose ``run`` fields point at the
-shared runs. Runs go seed by seed (every configuration's seed 0 first), so a stopped set has
-whole seeds of every table.
+shared runs. Runs go seed by seed (every configuration's seed 0 first), and the documents are rewritten each
+time another seed is whole, so a stopped set has tables of its whole seeds.
 """
 
 from __future__ import annotations
 
 import json
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -42,7 +42,7 @@ from tactilecli.labels import AXES
 from tactilecli.progress import ProgressFn
 from tactilecli.seeds import check_seeds
 
-__all__ = ["SUITES", "SUITE_ORDER", "Variant", "run_experiment", "run_suites", "summarise",
+__all__ = ["SUITES", "SUITE_ORDER", "Variant", "merge_documents", "merge_experiments", "run_experiment", "run_suites", "summarise",
            "table_markdown"]
 
 
@@ -186,17 +186,36 @@ def _eval_splits(ds: Dataset) -> list[str]:
 
 
 def _execute(tasks: list[tuple[Any, ...]], jobs: int, runs_root: Path, label: str,
-             on_progress: ProgressFn | None) -> dict[tuple[str, int], dict[str, Any]]:
-    """Run ``tasks`` (arguments of ``_one``) in order, ``jobs`` at a time; results by (run dir, seed)."""
+             on_progress: ProgressFn | None,
+             on_seed: Callable[[list[int], dict[tuple[str, int], dict[str, Any]]], object] | None = None,
+             ) -> dict[tuple[str, int], dict[str, Any]]:
+    """Run ``tasks`` (arguments of ``_one``) in order, ``jobs`` at a time; results by (run dir, seed).
+
+    ``on_seed(seeds, results)`` is called each time another seed has all its tasks done, with every
+    whole seed so far (sorted), so that a stopped run leaves tables of its whole seeds.
+    """
     results: dict[tuple[str, int], dict[str, Any]] = {}
     done = 0
     total = len(tasks)
+    pending: dict[int, int] = {}
+    for t in tasks:
+        pending[t[3]] = pending.get(t[3], 0) + 1
+    whole: list[int] = []
+
+    def record(run_dir: str, seed: int, res: dict[str, Any]) -> None:
+        results[(run_dir, seed)] = res
+        pending[seed] -= 1
+        if pending[seed] == 0:
+            whole.append(seed)
+            if on_seed is not None:
+                on_seed(sorted(whole), results)
+
     if on_progress:
         on_progress(0, total, f"{label}: {total} run(s)")
     if jobs == 1:
         for t in tasks:
             run_dir, seed, res = _one(t)
-            results[(run_dir, seed)] = res
+            record(run_dir, seed, res)
             done += 1
             if on_progress:
                 on_progress(done, total, f"{Path(run_dir).parent.name} seed {seed}")
@@ -208,7 +227,7 @@ def _execute(tasks: list[tuple[Any, ...]], jobs: int, runs_root: Path, label: st
             futures = [pool.submit(_one, t) for t in tasks]
             for fut in as_completed(futures):
                 run_dir, seed, res = fut.result()
-                results[(run_dir, seed)] = res
+                record(run_dir, seed, res)
                 done += 1
                 if on_progress:
                     on_progress(done, total, f"{Path(run_dir).parent.name} seed {seed}")
@@ -271,8 +290,12 @@ def run_experiment(
         (str(ds.path), str(out / "runs" / key / f"seed{seed}"), preset, seed, ov, splits, vocabs, threads if jobs > 1 else 0)
         for key, (ov, vocabs) in runs.items() for seed in seed_list
     ]
-    results = _execute(tasks, jobs, out / "runs", suite, on_progress)
     run_of = {v.name: out / "runs" / (v.train_as or v.name) for v in variants}
+
+    def write(whole: list[int], results: dict[tuple[str, int], dict[str, Any]]) -> None:
+        _suite_doc(suite, variants, run_of, out, ds, whole, splits, preset, overrides, results)
+
+    results = _execute(tasks, jobs, out / "runs", suite, on_progress, on_seed=write)
     return _suite_doc(suite, variants, run_of, out, ds, seed_list, splits, preset, overrides, results)
 
 
@@ -314,10 +337,100 @@ def run_suites(
         (str(ds.path), str(run_dir / f"seed{seed}"), preset, seed, ov, splits, vocabs, threads if jobs > 1 else 0)
         for seed in seed_list for run_dir, ov, vocabs in by_config.values()
     ]
-    results = _execute(tasks, jobs, runs_root, "experiment all", on_progress)
-    docs = {}
-    for suite in suites:
-        variants = SUITES[suite]
-        docs[suite] = _suite_doc(suite, variants, {v.name: run_of[(suite, v.name)] for v in variants}, out / suite,
-                                 ds, seed_list, splits, preset, overrides, results)
-    return docs
+    def write(whole: list[int], results: dict[tuple[str, int], dict[str, Any]]) -> dict[str, dict[str, Any]]:
+        docs = {}
+        for suite in suites:
+            variants = SUITES[suite]
+            docs[suite] = _suite_doc(suite, variants, {v.name: run_of[(suite, v.name)] for v in variants},
+                                     out / suite, ds, whole, splits, preset, overrides, results)
+        return docs
+
+    results = _execute(tasks, jobs, runs_root, "experiment all", on_progress, on_seed=write)
+    return write(seed_list, results)
+
+
+def _suite_docs_of(path: Path) -> dict[str, Path]:
+    """The suite documents one merge input holds: ``{suite: experiment.json}``.
+
+    ``path`` is an ``experiment.json``, a suite folder holding one, or a folder of ``experiment all``
+    (one ``<suite>/experiment.json`` each).
+    """
+    if path.is_file():
+        files = [path]
+    elif (path / "experiment.json").is_file():
+        files = [path / "experiment.json"]
+    else:
+        files = sorted(p / "experiment.json" for p in path.iterdir() if (p / "experiment.json").is_file()) \
+            if path.is_dir() else []
+    if not files:
+        raise ConfigError(f"{path}: no experiment.json here (expected an experiment document, a suite folder "
+                          "or a folder of `experiment all`)")
+    out: dict[str, Path] = {}
+    for f in files:
+        doc = read_json(f, error=ConfigError)
+        if not isinstance(doc, dict) or doc.get("kind") != "experiment" or "suite" not in doc:
+            raise ConfigError(f"{f}: not an experiment document (expected kind 'experiment')")
+        if doc["suite"] in out:
+            raise ConfigError(f"{f}: a second document of suite {doc['suite']!r} in {path}")
+        out[doc["suite"]] = f
+    return out
+
+
+def merge_documents(docs: Sequence[tuple[str, dict[str, Any]]]) -> dict[str, Any]:
+    """One suite's documents, each ``(source, doc)``, as one document over the union of their seeds.
+
+    The documents must agree on suite, preset, splits and every variant's name, vocabulary and
+    overrides; a seed present in two documents must carry the same figures.
+    """
+    src0, first = docs[0]
+    merged_variants = [{**v, "per_seed": dict(v["per_seed"])} for v in first["variants"]]
+    sources = [{"path": src0, "dataset": first.get("dataset"), "seeds": list(first["seeds"])}]
+    for src, doc in docs[1:]:
+        for key in ("suite", "preset", "splits"):
+            if doc.get(key) != first.get(key):
+                raise ConfigError(f"{src}: {key} {doc.get(key)!r} differs from {first.get(key)!r} in {src0}")
+        names = [(v["name"], v.get("vocab"), v.get("overrides")) for v in doc["variants"]]
+        want = [(v["name"], v.get("vocab"), v.get("overrides")) for v in first["variants"]]
+        if names != want:
+            raise ConfigError(f"{src}: its variants (names, vocabularies, overrides) differ from those of {src0}")
+        for mv, v in zip(merged_variants, doc["variants"]):
+            for seed, figs in v["per_seed"].items():
+                if seed in mv["per_seed"] and mv["per_seed"][seed] != figs:
+                    raise ConfigError(f"{src}: seed {seed} of variant {v['name']!r} differs from an earlier input's")
+                mv["per_seed"][seed] = figs
+        sources.append({"path": src, "dataset": doc.get("dataset"), "seeds": list(doc["seeds"])})
+    seeds = sorted({int(s) for v in merged_variants for s in v["per_seed"]})
+    for mv in merged_variants:
+        mv["per_seed"] = {str(s): mv["per_seed"][str(s)] for s in seeds if str(s) in mv["per_seed"]}
+        mv["summary"] = summarise(mv["per_seed"])
+    return {**first, "seeds": seeds, "variants": merged_variants, "sources": sources}
+
+
+def merge_experiments(inputs: Sequence[str | os.PathLike[str]], out: str | os.PathLike[str]) -> dict[str, dict[str, Any]]:
+    """Merge experiment outputs run apart (other seeds, another session) into ``out``.
+
+    Every input is an ``experiment.json``, a suite folder or an ``experiment all`` folder; the
+    suites found in them are merged suite by suite into ``out/<suite>/experiment.json`` and
+    ``table.md`` (into ``out`` itself when there is one suite). Returns the documents by suite.
+    """
+    if len(inputs) < 2:
+        raise ConfigError(f"experiment-merge: {len(inputs)} input(s), expected at least two")
+    found: dict[str, list[tuple[str, dict[str, Any]]]] = {}
+    for p in inputs:
+        path = Path(p)
+        if not path.exists():
+            raise ConfigError(f"{path}: no such file or folder")
+        for suite, f in _suite_docs_of(path).items():
+            found.setdefault(suite, []).append((str(f), read_json(f, error=ConfigError)))
+    out = Path(out)
+    result = {}
+    for suite, docs in found.items():
+        if len(docs) < 2:
+            raise ConfigError(f"suite {suite!r}: only {docs[0][0]} holds it, nothing to merge it with")
+        doc = merge_documents(docs)
+        folder = out if len(found) == 1 else out / suite
+        folder.mkdir(parents=True, exist_ok=True)
+        write_json(folder / "experiment.json", doc)
+        (folder / "table.md").write_text(table_markdown(doc))
+        result[suite] = doc
+    return result
