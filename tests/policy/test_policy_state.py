@@ -142,3 +142,34 @@ def test_cli_trains_and_checks_obs_state(tmp_path: Path, demoset: Path) -> None:
                          capture_output=True, text=True, timeout=600)
     assert bad.returncode == 1 and "state preset has no cameras" in bad.stdout + bad.stderr
     assert "Traceback" not in bad.stdout + bad.stderr
+
+
+def test_relative_position_is_the_object_seen_from_the_hand() -> None:
+    """The state preset adds (object xyz - TCP xyz) / 0.25 m; the model's output depends on it;
+    it is off without a position and refused for a vision policy."""
+    from tactilecli.features.normalizer import Normalizer
+    from tactilecli.policy.act.keys import OBJECT_REL, QPOS, TCP
+    from tactilecli.policy.act.modeling import ContextACT
+    from tactilecli.policy.act.processing import make_batch
+
+    cfg = preset_config("state", context="oracle", data={"context_dim": 4})
+    assert cfg.model.relative_position
+    assert not preset_config("state", context="no-position", data={"context_dim": 4}).model.relative_position
+    with pytest.raises(ConfigError, match="relative_position applies to model.obs 'state'"):
+        preset_config("cpu", context="oracle", overrides={"model.relative_position": True})
+    rng = np.random.default_rng(0)
+    qpos = rng.uniform(-1, 1, (3, 8)).astype(np.float32)
+    tcp = rng.uniform(-0.5, 0.5, (3, 9)).astype(np.float32)
+    xyz = rng.uniform(-0.5, 0.5, (3, 3)).astype(np.float32)
+    lo, hi = -np.ones(9, np.float32), np.ones(9, np.float32)
+    norm = Normalizer(low={QPOS: lo[:8], TCP: lo, "object_xyz": lo[:3]}, high={QPOS: hi[:8], TCP: hi, "object_xyz": hi[:3]})
+    batch = make_batch({QPOS: qpos, TCP: tcp}, np.zeros((3, 4), np.float32), xyz, norm)
+    np.testing.assert_allclose(batch[OBJECT_REL].numpy(), (xyz - tcp[:, :3]) / 0.25, rtol=1e-6)
+    torch.manual_seed(0)
+    model = ContextACT(cfg.model).eval()
+    with torch.no_grad():
+        a = model.decode_actions(batch, torch.zeros(3, cfg.model.latent_dim))
+        moved = dict(batch, **{OBJECT_REL: batch[OBJECT_REL] + 0.4})
+        b = model.decode_actions(moved, torch.zeros(3, cfg.model.latent_dim))
+    assert model.proprio_proj.in_features == 8 + 9 + 3
+    assert not torch.allclose(a, b)

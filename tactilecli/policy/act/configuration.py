@@ -100,6 +100,11 @@ class ACTConfig:
         obs: ``vision`` (both cameras, the paper's policy) or ``state`` (no cameras: the joints,
             the gripper width and the TCP pose from forward kinematics).
         tcp_dim: width of the TCP pose of the ``state`` observation (xyz + two rotation columns).
+        relative_position: ``state`` observation only: add the context's object position minus the
+            TCP position (3 values, in units of 0.25 m) to the proprioception, so that the
+            hand-to-object offset a grasp must close is an input rather than a difference the
+            network has to learn from two differently scaled encodings. Needs a position (off for
+            the ``no-position`` context).
         chunk_size: actions predicted per query (15 Hz control).
         n_action_steps: actions of a chunk executed before the next query; <= ``chunk_size``.
         temporal_ensemble_coeff: ACT's m in w_i = exp(-m i) (query every step and average the
@@ -142,6 +147,7 @@ class ACTConfig:
     # and the TCP pose from forward kinematics (tcp_dim = xyz + two rotation columns)
     obs: str = "vision"
     tcp_dim: int = 9
+    relative_position: bool = False
     # chunking and execution (15 Hz control)
     chunk_size: int = 64
     n_action_steps: int = 32
@@ -185,6 +191,8 @@ class ACTConfig:
             _positive(f"model.{name}", getattr(self, name))
         if self.obs not in ("vision", "state"):
             raise ConfigError(f"model.obs={self.obs!r}: expected 'vision' or 'state'")
+        if self.relative_position and self.obs != "state":
+            raise ConfigError("model.relative_position applies to model.obs 'state' only (a vision policy sees the object)")
         for name in ("tcp_dim", "ensemble_window", "idle_window"):
             _positive(f"model.{name}", getattr(self, name))
         if self.context_dim < 0:
@@ -342,6 +350,7 @@ PRESETS: dict[str, dict[str, dict[str, Any]]] = {
             "obs": "state", "dim": 128, "n_heads": 4, "ff_dim": 512, "n_encoder_layers": 2, "n_decoder_layers": 2,
             "n_vae_encoder_layers": 2, "chunk_size": 32, "n_action_steps": 8, "idle_window": 32,
             "use_vibro": False, "vibro_widths": (8, 16, 32, 64), "vibro_dim": 128, "dropout": 0.1,
+            "relative_position": True,
         },
         "train": {"epochs": 40, "lr": 1e-3, "batch_size": 64, "max_steps_per_epoch": 150},
     },
@@ -401,4 +410,6 @@ def preset_config(
                                        "train": dict(PRESETS[preset]["train"])}
     apply_overrides(PolicyConfig, spec, overrides)
     spec["model"]["use_position"] = kind.uses_position
+    if not kind.uses_position:  # the offset to the object would give the position away
+        spec["model"]["relative_position"] = False
     return from_dict(PolicyConfig, {"context": kind, "preset": preset, "seed": seed, **spec})

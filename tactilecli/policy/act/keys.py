@@ -8,7 +8,8 @@ No imports: the torch-free data reader uses them too.
 
 from __future__ import annotations
 
-__all__ = ["ACTION", "ACTION_IS_PAD", "CAMERAS", "CONTEXT", "EXT", "MEL", "OBJECT_XYZ", "QPOS", "SEGMENT", "TCP",
+__all__ = ["ACTION", "ACTION_IS_PAD", "CAMERAS", "CONTEXT", "EXT", "MEL", "OBJECT_REL", "OBJECT_XYZ", "QPOS", "REL_SCALE_M",
+           "SEGMENT", "TCP",
            "WRIST"]
 
 #: (B, 8) joints + gripper width; scaled to [-1, 1]
@@ -27,6 +28,11 @@ MEL = "mel"
 CONTEXT = "context"
 #: (B, 3) the object position in metres; scaled to [-1, 1]
 OBJECT_XYZ = "object_xyz"
+#: (B, 3) the object position minus the TCP position (the ``state`` observation with
+#: ``model.relative_position``), metres divided by ``REL_SCALE_M``: the object as the hand sees it
+OBJECT_REL = "object_rel"
+#: metres per unit of ``OBJECT_REL`` (a fixed scale: the table's reach is about +-0.5 m)
+REL_SCALE_M = 0.25
 #: (B, chunk, 8) the action chunk (training and validation); scaled to [-1, 1]
 ACTION = "action"
 #: (B, chunk) bool: the chunk's steps past the segment's end

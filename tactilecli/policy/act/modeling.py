@@ -38,7 +38,18 @@ from torch import nn
 from tactilecli.errors import ConfigError
 from tactilecli.policy.act.backbone import Cnn14Encoder, ResNet
 from tactilecli.policy.act.configuration import ACTConfig
-from tactilecli.policy.act.keys import ACTION, ACTION_IS_PAD, CONTEXT, EXT, MEL, OBJECT_XYZ, QPOS, TCP, WRIST
+from tactilecli.policy.act.keys import (
+    ACTION,
+    ACTION_IS_PAD,
+    CONTEXT,
+    EXT,
+    MEL,
+    OBJECT_REL,
+    OBJECT_XYZ,
+    QPOS,
+    TCP,
+    WRIST,
+)
 
 __all__ = ["ContextACT", "fourier_xyz", "sine_position_2d"]
 
@@ -114,7 +125,9 @@ class ContextACT(nn.Module):
             self.register_buffer("image_pos", sine_position_2d(fh, fw, d), persistent=False)
             self.camera_embed = nn.Parameter(torch.zeros(2, d))  # ext, wrist
         # proprioception: the joints + gripper width, and for "state" also the TCP pose
-        self.proprio_proj = nn.Linear(c.state_dim + (0 if self.vision else c.tcp_dim), d)
+        # (+ the object's offset from the TCP with relative_position)
+        self.relative = (not self.vision) and c.relative_position and c.use_position
+        self.proprio_proj = nn.Linear(c.state_dim + (0 if self.vision else c.tcp_dim) + 3 * int(self.relative), d)
         self.vibro = Cnn14Encoder(c.n_mics, c.vibro_widths, c.vibro_dim) if c.use_vibro else None
         self.vibro_proj = nn.Linear(c.vibro_dim, d) if c.use_vibro else None
         # object context: embedding ++ Fourier(xyz) -> one D vector
@@ -204,7 +217,10 @@ class ContextACT(nn.Module):
         ctx, query_seed = self._context(batch)
         film = self.film(ctx).view(b, -1, 2, c.dim)  # (B, n_film, 2, D)
         gamma, beta = 1.0 + film[:, :, 0], film[:, :, 1]
-        state = qpos if self.vision else torch.cat([qpos, batch[TCP]], dim=-1)
+        if self.vision:
+            state = qpos
+        else:
+            state = torch.cat([qpos, batch[TCP], batch[OBJECT_REL]] if self.relative else [qpos, batch[TCP]], dim=-1)
         proprio = self.proprio_proj(state) * gamma[:, 2] + beta[:, 2]  # (B, D)
         tokens = [self.latent_out(z)[:, None], ctx[:, None], proprio[:, None]]
         if self.vision:

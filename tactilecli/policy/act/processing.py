@@ -18,7 +18,20 @@ import torch.nn.functional as F
 
 from tactilecli.features.normalizer import Normalizer
 from tactilecli.policy.act.configuration import PolicyTrainConfig
-from tactilecli.policy.act.keys import ACTION, ACTION_IS_PAD, CAMERAS, CONTEXT, EXT, MEL, OBJECT_XYZ, QPOS, TCP, WRIST
+from tactilecli.policy.act.keys import (
+    ACTION,
+    ACTION_IS_PAD,
+    CAMERAS,
+    CONTEXT,
+    EXT,
+    MEL,
+    OBJECT_REL,
+    OBJECT_XYZ,
+    QPOS,
+    REL_SCALE_M,
+    TCP,
+    WRIST,
+)
 
 __all__ = ["Normalizer", "augment_batch", "images_to_tensor", "make_batch"]
 
@@ -50,6 +63,8 @@ def make_batch(raw: dict[str, np.ndarray], contexts: np.ndarray, xyz: np.ndarray
         batch[MEL] = torch.from_numpy(norm.scale_mel(raw[MEL]))
     if TCP in raw:
         batch[TCP] = torch.from_numpy(norm.scale(TCP, raw[TCP]))
+        rel = (np.asarray(xyz, np.float32) - np.asarray(raw[TCP], np.float32)[:, :3]) / REL_SCALE_M
+        batch[OBJECT_REL] = torch.from_numpy(np.ascontiguousarray(rel, np.float32))
     if ACTION in raw:
         batch[ACTION] = torch.from_numpy(norm.scale(ACTION, raw[ACTION]))
         batch[ACTION_IS_PAD] = torch.from_numpy(np.asarray(raw[ACTION_IS_PAD], bool))
@@ -137,6 +152,8 @@ def augment_batch(batch: dict[str, torch.Tensor], cfg: PolicyTrainConfig, g: tor
             out[TCP] = out[TCP] + torch.randn(out[TCP].shape, generator=g) * cfg.qpos_noise_std
     if OBJECT_XYZ in out and cfg.position_noise_std > 0:
         out[OBJECT_XYZ] = out[OBJECT_XYZ] + torch.randn(out[OBJECT_XYZ].shape, generator=g) * cfg.position_noise_std
+        if OBJECT_REL in out:
+            out[OBJECT_REL] = out[OBJECT_REL] + torch.randn(out[OBJECT_REL].shape, generator=g) * cfg.position_noise_std
     if MEL in out and cfg.mel_stripes > 0 and cfg.mel_stripe_width > 0:
         out[MEL] = _drop_stripes(out[MEL], cfg.mel_stripes, cfg.mel_stripe_width, g)
     return out
