@@ -87,6 +87,10 @@ class ExpertConfig:
     pour_angle_rad: float = 2.1      # wrist roll while pouring (~120 degrees)
     pour_max_s: float = 5.0          # give up tilting after this long
     settle_steps: int = 6            # steps to wait after closing / opening
+    #: steps held still at the grasp pose before the gripper closes (0.33 s at 15 Hz): the arm's
+    #: position controller settles there, as a demonstrator waits for it to, and the close then
+    #: follows an observable state (the hand stopped at the object) instead of a time on the clock
+    grasp_dwell_steps: int = 5
 
 
 class Expert:
@@ -289,6 +293,7 @@ class Expert:
             yield from self.move_to_q(q_high)
             yield from self.move_to_q(q_low, duration_s=1.0)
             yield from self.move(grasp_p, rot, duration_s=0.8)
+        yield from self.idle(cfg.grasp_dwell_steps)
         yield from self.grip(width - cfg.squeeze_m)
         yield from self.move(grasp_p + [0, 0, 0.06], rot, duration_s=0.6)
         lift = np.array([grasp_p[0], grasp_p[1], max(cfg.lift_z_m, grasp_p[2] + 0.12)])
@@ -428,6 +433,7 @@ class Expert:
         yield from self.grip(0.05, 2)
         yield from self.move_joint(grasp_p + [0, 0, cfg.approach_m], rot)
         yield from self.move(grasp_p, rot, duration_s=0.8)
+        yield from self.idle(cfg.grasp_dwell_steps)
         yield from self.grip(0.022 - cfg.squeeze_m)
         pull = -rot_b[:, 0] * (2 * hx - 0.03)
         yield from self.move(grasp_p + pull, rot, duration_s=2.0)
