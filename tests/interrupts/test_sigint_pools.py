@@ -112,8 +112,10 @@ def _has(root: Path, pattern: str) -> Callable[[], bool]:
 @pytest.mark.parametrize("signals", [1, 2])
 def test_world_benchmark(tmp_path: Path, signals: int) -> None:
     out = tmp_path / "bench"
+    # busy: a trial being written, or one already renamed into place (on a loaded box the 50 ms
+    # polls can miss every short-lived partial file of a 45 s build); the build is still running
     rc, err = _interrupt(["world", "benchmark", "--out", str(out), "--preset", "small", "--jobs", "2"], tmp_path,
-                         _has(out, "*/*.mcap.partial"), signals=signals)
+                         lambda: any(out.rglob("*.mcap.partial")) or any(out.rglob("*.mcap")), signals=signals)
     _check(rc, err)
     assert _leftovers(tmp_path) == []
 
