@@ -86,6 +86,10 @@ class ExpertConfig:
     open_margin_m: float = 0.025     # opened width above the object's width
     pour_angle_rad: float = 2.1      # wrist roll while pouring (~120 degrees)
     pour_max_s: float = 5.0          # give up tilting after this long
+    #: the tilt back after a pour rises this much (m): an upright container over the sink then
+    #: looks different before the pour (tilt next) and after it (carry on), which a policy that
+    #: sees only the present state could not tell apart when the tilt came back in place
+    pour_lift_m: float = 0.08
     settle_steps: int = 6            # steps to wait after closing / opening
     #: steps held still at the grasp pose before the gripper closes (0.33 s at 15 Hz): the arm's
     #: position controller settles there, as a demonstrator waits for it to, and the close then
@@ -419,7 +423,7 @@ class Expert:
         while self.sim.content_left[i] > 0.01 * max(spec.content_mass_kg, 1e-9) and waited < limit:
             waited += 1
             yield self._action()
-        yield from self.carry(tcp_goal, rot, duration_s=1.2)
+        yield from self.carry(tcp_goal + np.array([0.0, 0.0, cfg.pour_lift_m]), rot, duration_s=1.2)
 
     def open_box(self, i: int) -> Iterator[np.ndarray]:
         """Grasp the knob of box ``i`` from the top and pull the tray out towards the robot."""

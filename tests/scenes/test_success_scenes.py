@@ -150,3 +150,35 @@ def test_checker_reports_a_diverged_simulation(rigid_liquid) -> None:
     env.sim.unstable = True
     res = check_episode("rearrange", env.sim, env.initial)
     assert not res.overall_success and "diverged" in res.per_object[0]["reason"]
+
+
+def test_pour_tilts_back_higher_than_it_tilted() -> None:
+    """The expert's upright poses over the sink before and after the pour differ (the tilt back
+    rises ``pour_lift_m``): a policy that sees only the present state can tell the pour is done."""
+    from tactilecli.scenes.sim import SINK
+
+    filled = pick("pour", "seen", content="liquid")
+    env = make_env("pour", objects="seen", seed=0, render=False, audio=False)
+    env.reset(placements=[placed(filled, xy=(0.5, 0.05))])
+    trace: list[tuple[float, float]] = []  # (tilt in degrees, TCP height) while held over the sink
+    step = env.step
+
+    def traced(action):
+        obs = step(action)
+        s = env.sim
+        pos, _ = s.object_pose(0)
+        if s.grasp.index == 0 and SINK.contains_xy(pos[:2]):
+            trace.append((float(np.degrees(s.tilt(0))), float(s.tcp_pose()[0][2])))
+        return obs
+
+    env.step = traced  # type: ignore[method-assign]
+    run_expert(env)
+    assert env.result().overall_success
+    tilts, z = np.array(trace).T
+    poured = np.flatnonzero(tilts > 45)
+    assert len(poured), "never tilted over the sink"
+    before = z[: poured[0]][tilts[: poured[0]] < 10]
+    after = z[poured[-1] + 1:][tilts[poured[-1] + 1:] < 10]
+    assert len(before) and len(after)
+    # the first upright pose after the pour against the last one before it
+    assert after[0] - before[-1] > 0.6 * ExpertConfig().pour_lift_m
