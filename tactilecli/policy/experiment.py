@@ -17,7 +17,8 @@ oracle                 Oracle w/ GT text context         oracle      yes
 ``run_policy_experiment(task, dataset, out, *, seeds, rep, ...)`` trains each configuration per
 seed under ``DIR/runs/<name>/seed<k>/`` (a finished run is reused, an interrupted one resumed),
 evaluates it on seen and unseen objects and writes ``DIR/experiment.json`` and ``DIR/table.md``
-(counts summed over seeds, in the layout of the paper's table ``policy-results-all``).
+(counts summed over seeds, in the layout of the paper's table ``policy-results-all``) after
+every configuration, so that a stopped experiment keeps the rows it finished.
 """
 
 from __future__ import annotations
@@ -149,9 +150,10 @@ def run_policy_experiment(
                    for split in SPLITS}
         results.append({"name": v.name, "label": v.label, "context": v.context.value, "vibro": v.vibro,
                         "per_seed": per_seed, "summary": summary})
-    doc = {"kind": "policy-experiment", "task": task, "seeds": list(seeds), "preset": preset,
-           "obs": overrides.get("model.obs", "vision"),
-           "episodes": episodes, "variants": results}
-    write_json(root / "experiment.json", doc)
-    (root / "table.md").write_text(_table(task, results))
+        # the documents so far after every configuration: a stopped experiment keeps its table
+        doc = {"kind": "policy-experiment", "task": task, "seeds": list(seeds), "preset": preset,
+               "obs": overrides.get("model.obs", "vision"),
+               "episodes": episodes, "variants": results}
+        write_json(root / "experiment.json", doc)
+        (root / "table.md").write_text(_table(task, results))
     return doc

@@ -50,6 +50,29 @@ def test_experiment_layout_and_reuse(tmp_path: Path, demoset: Path, rep_run: Pat
     assert again["variants"] == doc["variants"]
 
 
+@pytest.mark.slow
+def test_a_stopped_experiment_keeps_its_finished_rows(tmp_path: Path, demoset: Path, monkeypatch) -> None:
+    import tactilecli.policy.experiment as experiment
+
+    train = experiment.train_policy
+
+    def stops_at_oracle(dataset, run, **kw):  # the session is cut off while the second row trains
+        if kw["context"].value == "oracle":
+            raise KeyboardInterrupt
+        return train(dataset, run, **kw)
+
+    monkeypatch.setattr(experiment, "train_policy", stops_at_oracle)
+    out = tmp_path / "exp"
+    with pytest.raises(KeyboardInterrupt):
+        run_policy_experiment("rearrange", demoset, out, seeds=[0], episodes=1, overrides=TINY,
+                              variants=["none", "oracle"],
+                              env_factory=lambda task, **kw: DoubleEnv(task, workdir=tmp_path, **kw))
+    doc = json.loads((out / "experiment.json").read_text())
+    assert [v["name"] for v in doc["variants"]] == ["none"]
+    assert doc["variants"][0]["summary"]["seen"]["decision"]["total"] == 3
+    assert "| Baseline w/o context |" in (out / "table.md").read_text()
+
+
 def test_experiment_errors(tmp_path: Path, demoset: Path) -> None:
     with pytest.raises(ConfigError, match="seeds \\[\\]: expected at least one seed"):
         run_policy_experiment("rearrange", demoset, tmp_path, seeds=[])
