@@ -344,15 +344,18 @@ PRESETS: dict[str, dict[str, dict[str, Any]]] = {
     },
     # No cameras: joints, gripper width, TCP pose (FK) and the object context. A 32-step chunk
     # (2.1 s at 15 Hz) re-planned every 8 steps (0.53 s); every segment's 40 idle steps hold whole
-    # chunks. Trains in minutes on 2 cores.
+    # chunks. Trains in minutes on 2 cores. Proprioception noise of 0.3 (scaled units, about
+    # 2.5-8 cm at the hand): in the demos the arm's state already says where the object is (the
+    # arm is on its way there), and with the default 0.01 a policy followed the object context
+    # less the further it was along (docs/policy.md, "Proprioception noise").
     "state": {
         "model": {
             "obs": "state", "dim": 128, "n_heads": 4, "ff_dim": 512, "n_encoder_layers": 2, "n_decoder_layers": 2,
             "n_vae_encoder_layers": 2, "chunk_size": 32, "n_action_steps": 8, "idle_window": 32,
             "use_vibro": False, "vibro_widths": (8, 16, 32, 64), "vibro_dim": 128, "dropout": 0.1,
-            "relative_position": True,
+            "relative_position": True, "position_frequencies": 2,
         },
-        "train": {"epochs": 40, "lr": 1e-3, "batch_size": 64, "max_steps_per_epoch": 150},
+        "train": {"epochs": 40, "lr": 1e-3, "batch_size": 64, "max_steps_per_epoch": 150, "qpos_noise_std": 0.3},
     },
     "lerobot-size": {
         "model": {
