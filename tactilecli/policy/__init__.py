@@ -16,6 +16,7 @@ _EXPORTS: dict[str, str] = {
     "evaluate_policy": "tactilecli.policy.rollout",
     "load_policy": "tactilecli.policy.checkpoint",
     "open_demos": "tactilecli.policy.data",
+    "position_follow": "tactilecli.policy.diagnostics",
     "preset_config": "tactilecli.policy.act.configuration",
     "run_policy_experiment": "tactilecli.policy.experiment",
     "train_policy": "tactilecli.policy.train",

@@ -173,3 +173,44 @@ def test_relative_position_is_the_object_seen_from_the_hand() -> None:
         b = model.decode_actions(moved, torch.zeros(3, cfg.model.latent_dim))
     assert model.proprio_proj.in_features == 8 + 9 + 3
     assert not torch.allclose(a, b)
+
+
+def test_position_follow_measures_the_policy_and_refuses_what_it_cannot(
+        state_run: Path, oracle_run: Path, rep_run: Path, demoset: Path, tmp_path: Path) -> None:
+    from tactilecli.policy.diagnostics import position_follow
+
+    doc = position_follow(state_run, demoset, steps=(0, 5, 10_000), segments=3)
+    assert doc["axis"] == "y" and doc["shift_m"] == 0.08 and len(doc["segments"]) == 3
+    assert len(doc["steps"]["0"]["gains"]) == 3 and np.isfinite(doc["steps"]["5"]["mean"])
+    assert doc["steps"]["10000"] == {"gains": [], "mean": None}  # past every segment's end
+    # the gain is the motion of the chunk's end over the motion of the object: re-derive one
+    from types import SimpleNamespace
+
+    from tactilecli.policy.act.keys import ACTION
+    from tactilecli.policy.checkpoint import load_anchors
+    from tactilecli.policy.context import make_provider
+    from tactilecli.policy.runtime import PolicyRunner
+    from tactilecli.scenes.kinematics import tcp_features
+
+    policy = load_policy(state_run)
+    runner = PolicyRunner(policy)
+    from tactilecli.policy.data import open_demos
+
+    demos = open_demos(demoset)
+    ctx = make_provider(policy.config.context, None, anchors=load_anchors(state_run)).training(demos.labels(0), np.random.default_rng(0))
+    obs = SimpleNamespace(qpos=np.asarray(demos.qpos[int(demos.segments["first_step"].iloc[0])], np.float32), mel=None)
+    ends = []
+    for dy in (-0.08, 0.08):
+        runner.reset(ctx, demos.object_xyz()[0] + np.array([0, dy, 0], np.float32))
+        ends.append(tcp_features(runner.norm.unscale(ACTION, runner.predict_chunk(obs))[-1:, :7])[0, 1])
+    assert doc["steps"]["0"]["gains"][0] == pytest.approx((ends[1] - ends[0]) / 0.16, abs=1e-3)
+    with pytest.raises(ConfigError, match="expected one of x, y, z"):
+        position_follow(state_run, demoset, axis="w")
+    with pytest.raises(ConfigError, match="expected a positive distance"):
+        position_follow(state_run, demoset, shift_m=0)
+    with pytest.raises(ConfigError, match="needs model.obs 'state'"):
+        position_follow(oracle_run, demoset)  # a vision policy
+    nopos = tmp_path / "nopos"
+    train_policy(demoset, nopos, context="no-position", rep=rep_run, obs="state", overrides=SMALL)
+    with pytest.raises(ConfigError, match="gives the policy no object position to follow"):
+        position_follow(nopos, demoset)
