@@ -619,14 +619,7 @@ class FrankyRobot:
         target = max(0.0, width0 - step.depth_m)
         for k in range(step.cycles):
             t0 = time.monotonic()
-            # The hand reports success when it stops within [target - inner, target + outer]. On
-            # a rigid object the fingers stop at its surface, at about the holding width width0.
-            # An outer window of 1 cm ends only 10 mm - depth (2 mm at the default 8 mm) above
-            # width0, so fingers that settle a little wider than the width read before the cycle
-            # (the object turned in the grasp) failed the squeeze; now the window reaches 1 cm
-            # above width0. Below, closing 1 cm past twice the depth means the object is gone.
-            fut = g.grasp_async(target, step.speed_m_s, step.force_n, epsilon_inner=step.depth_m + 0.01,
-                                epsilon_outer=step.depth_m + 0.01)
+            fut = g.grasp_async(target, step.speed_m_s, step.force_n, epsilon_inner=step.depth_m + 0.01, epsilon_outer=0.01)
             self._await_hand(pub, fut)
             try:
                 ok = fut.get()
