@@ -174,6 +174,8 @@ def evaluate_policy(
             steps_used: list[int] = []
             n_objects = max(len(observation.objects), 1)
             for i, obj in enumerate(list(observation.objects)):
+                if i > 0 and not getattr(env, "done", False):
+                    observation = env.return_home()  # the demos' scripted move between segments
                 truth = _labels_of(obj.spec)
                 exploration = None
                 if kind not in (ContextKind.none, ContextKind.oracle):

@@ -119,6 +119,19 @@ class TaskEnv:
             chunk = self.mics.step(events, t0, speed, sim.grasp.index)
         return self._observe(chunk)
 
+    def return_home(self) -> Observation:
+        """Run the scripted move back to ``HOME_Q`` that the demonstrations make between two
+        objects' segments (:func:`tactilecli.scenes.episode.return_home`); the last observation."""
+        from tactilecli.scenes.episode import return_home
+        from tactilecli.scenes.expert import Expert
+
+        obs = None
+        for action in return_home(Expert(self._require())):
+            if self.done:
+                break
+            obs = self.step(action)
+        return obs if obs is not None else self._observe(None)
+
     @property
     def done(self) -> bool:
         return self.steps >= self.max_steps

@@ -1,9 +1,13 @@
 """Run the scripted expert through a :class:`TaskEnv`: one plan per target object (a segment).
 
 A segment is the expert's whole handling of one target object (approach, grasp, carry, place,
-return home) followed by ``idle_steps`` steps whose action repeats the last target, so a
+park in ``DONE_Q``) followed by ``idle_steps`` steps whose action repeats the last target, so a
 policy learns to signal "done". Segments follow each other in the object order of the scene.
-Open-box has one segment per box: for an empty box the segment is idle (the paper's "no action").
+Between two segments a scripted move (:func:`return_home`, in no segment) takes the arm from
+``DONE_Q`` back to ``HOME_Q``, so every segment starts in ``HOME_Q``: a state-only policy would
+otherwise see the next object's start in the very posture where it learnt to idle. The policy
+rollout runs the same move between objects. Open-box has one segment per box: for an empty box
+the segment is idle (the paper's "no action").
 """
 
 from __future__ import annotations
@@ -13,11 +17,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tactilecli.scenes.build import HOME_Q
 from tactilecli.scenes.env import Observation, TaskEnv
 from tactilecli.scenes.expert import Expert
 from tactilecli.scenes.tasks import expected_strategy
 
-__all__ = ["Segment", "StepRecord", "expert_plan", "run_expert"]
+__all__ = ["Segment", "StepRecord", "expert_plan", "return_home", "run_expert"]
 
 
 @dataclass(frozen=True)
@@ -36,7 +41,7 @@ class StepRecord:
     """What the recorder writes per step: the observation before the action, and the action."""
 
     step: int
-    segment: int
+    segment: int  # -1: the scripted return home between two segments
     obs: Observation
     action: np.ndarray
     target_xyz: np.ndarray
@@ -65,6 +70,12 @@ def expert_plan(expert: Expert, task: str, i: int, strategy: str) -> Iterator[np
             yield from expert.park()
 
 
+def return_home(expert: Expert) -> Iterator[np.ndarray]:
+    """The scripted move between two objects' segments: from wherever the arm is (``DONE_Q``
+    after an expert segment), up, across and exactly into ``HOME_Q``; the gripper stays as it is."""
+    yield from expert.home(HOME_Q)
+
+
 def run_expert(env: TaskEnv, *, on_step: Callable[[StepRecord], None] | None = None,
                strategies: list[str] | None = None, action_noise_rad: float = 0.0,
                noise_seed: int = 0) -> list[Segment]:
@@ -81,23 +92,29 @@ def run_expert(env: TaskEnv, *, on_step: Callable[[StepRecord], None] | None = N
     segments: list[Segment] = []
     obs = env._observe(None)
     step = 0
-    for i, spec in enumerate(sim.specs):
-        strategy = strategies[i] if strategies is not None else expected_strategy(env.task, spec)
-        first = step
-        idle = env.task_spec.idle_steps
-        for action in _chain(expert_plan(expert, env.task, i, strategy), expert, idle):
+
+    def execute(actions: Iterator[np.ndarray], segment: int, i: int, noise: float) -> None:
+        nonlocal obs, step
+        for action in actions:
             if env.done:
                 break
-            target_xyz = sim.object_pose(i)[0]
-            rec = StepRecord(step, len(segments), obs, np.asarray(action, dtype=np.float64), target_xyz)
+            rec = StepRecord(step, segment, obs, np.asarray(action, dtype=np.float64), sim.object_pose(i)[0])
             executed = np.array(action, dtype=np.float64)
-            if action_noise_rad > 0:
-                executed[:7] += rng.normal(0.0, action_noise_rad, 7)
+            if noise > 0:
+                executed[:7] += rng.normal(0.0, noise, 7)
             obs = env.step(executed)
             rec.audio = obs.audio
             if on_step is not None:
                 on_step(rec)
             step += 1
+
+    for i, spec in enumerate(sim.specs):
+        strategy = strategies[i] if strategies is not None else expected_strategy(env.task, spec)
+        if i > 0:
+            execute(return_home(expert), -1, i, 0.0)
+        first = step
+        execute(_chain(expert_plan(expert, env.task, i, strategy), expert, env.task_spec.idle_steps),
+                len(segments), i, action_noise_rad)
         segments.append(Segment(len(segments), i, strategy, first, step - first))
     return segments
 

@@ -100,7 +100,7 @@ def record_episode(task: str, out_dir: Path, *, objects: str, seed: int, episode
                 writer.write_message(*TOPICS["demo_target"], t,
                                      {"point": {"x": float(rec.target_xyz[0]), "y": float(rec.target_xyz[1]),
                                                 "z": float(rec.target_xyz[2])}})
-                if rec.segment != last_segment[0]:
+                if rec.segment >= 0 and rec.segment != last_segment[0]:
                     last_segment[0] = rec.segment
                     i = rec.segment
                     spec = sim.specs[i]

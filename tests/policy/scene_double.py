@@ -77,6 +77,8 @@ class DoubleEnv:
         self.slots = [int(i) for i in order]
         self.frames = []
         self.q = self.rng.normal(0, 0.05, 8).astype(np.float32)
+        self.q0 = self.q.copy()
+        self.homed = 0
         self.current = 0
         self.placed: list[dict[str, Any]] = []
         return self._obs()
@@ -97,6 +99,11 @@ class DoubleEnv:
                                     "executed_strategy": best, "success": best == expected and grip_ok,
                                     "reason": None if best == expected and grip_ok else ("wrong strategy" if best != expected else "grip")})
                 self.current += 1
+        return self._obs()
+
+    def return_home(self) -> Observation:
+        self.homed += 1
+        self.q = self.q0.copy()
         return self._obs()
 
     def exploration(self, i: int, *, eps: list[str] | None = None, seed: int = 0) -> Path:

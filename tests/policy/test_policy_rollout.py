@@ -48,6 +48,7 @@ def test_evaluation_document_and_strips(tmp_path: Path, oracle_run: Path) -> Non
     img = Image.open(run / doc["strips"][0])
     assert img.size == (4 * 48, 48)
     assert len(made) == 1 and made[0].closed  # one scene, reset per episode, closed at the end
+    assert made[0].homed == 2  # the scripted return home before the second and third objects (last episode)
     assert made[0].explorations == []  # oracle explores nothing
     assert doc["chunk_ms"]["n"] > 0
 

@@ -182,3 +182,25 @@ def test_pour_tilts_back_higher_than_it_tilted() -> None:
     assert len(before) and len(after)
     # the first upright pose after the pour against the last one before it
     assert after[0] - before[-1] > 0.6 * ExpertConfig().pour_lift_m
+
+
+def test_every_segment_starts_at_home() -> None:
+    """Two objects: the second segment starts in HOME_Q, after a recorded return in no segment
+    (it would otherwise start in DONE_Q, where the first segment idled)."""
+    from tactilecli.scenes.build import DONE_Q, HOME_Q
+
+    env = make_env("rearrange", objects="seen", seed=0, render=False, audio=False)
+    env.reset(placements=[placed(pick("rearrange", "seen", rigidity="rigid"), xy=(0.5, -0.12)),
+                          placed(pick("rearrange", "seen", rigidity="rigid"), xy=(0.55, 0.12))])
+    steps = []
+    segments = run_expert(env, on_step=steps.append)
+    assert len(segments) == 2 and env.result().overall_success
+    a, b = segments
+    end_a = a.first_step + a.n_steps
+    between = steps[end_a:b.first_step]
+    assert len(between) > 8 and all(r.segment == -1 for r in between)
+    assert [r.step for r in steps] == list(range(len(steps)))
+    np.testing.assert_allclose(steps[end_a - 1].obs.qpos[:7], DONE_Q, atol=0.02)
+    for seg in segments:
+        np.testing.assert_allclose(steps[seg.first_step].obs.qpos[:7], HOME_Q, atol=0.02)
+        assert {r.segment for r in steps[seg.first_step:seg.first_step + seg.n_steps]} == {seg.index}
