@@ -22,13 +22,13 @@ CLI = [sys.executable, "-m", "tactilecli.cli.main"]
 _LINK_LOST = "libfranka: UDP receive: Timeout"
 
 
-#: failures of the simulated robot on a starved machine (see the retry below)
-_SIM_FLAKES = (_LINK_LOST, "Motion planner failed", "libfranka gripper: Command failed", "capture timed out")
+#: what the driver's watchdog writes when a libfranka call never returns (franky-sim stopped answering)
+_NO_ANSWER = "the robot or the hand stopped answering"
 
 
 def _capture(cmd: list[str]) -> subprocess.CompletedProcess[str]:
-    """Run the capture; a run that hangs past 300 s (the capture is 51 s of motion) is a failed
-    run whose stderr says so, not a test stuck for the 900 s the harness would wait."""
+    """Run the capture (51 s of motion); 300 s is a backstop only: the driver itself ends a
+    capture whose robot stops answering after 30 s, with one line."""
     try:
         return subprocess.run(cmd, capture_output=True, text=True, timeout=300, env={**os.environ, "COLUMNS": "300"})
     except subprocess.TimeoutExpired as exc:
@@ -43,13 +43,13 @@ def test_default_six_ep_capture_runs_adjusted_eps_within_the_limits(franky_sim, 
     cmd = [*CLI, "capture", "--driver", "franky", "--robot", franky_sim.host, "--mic", "world", "--driver-config",
            str(cfg), "--object", "jar-01:liquid-half", "--preset", "small", "--seed", "1", "--out", str(out), "--json"]
     res = _capture(cmd)
-    if res.returncode != 0 and any(flake in res.stderr for flake in _SIM_FLAKES):
-        # franky-sim answers libfranka's 1 kHz loop and the hand in real time; on a CPU-starved
-        # test machine (a parallel test worker on 2 cores) it can miss the UDP exchange, fail a
-        # Ruckig plan, report a squeeze outside its window or stop answering (seen in CI runs
-        # of 2026-12-16). That is the machine and the simulator, not the EP adjustment under
-        # test, and a known defect to fix in the driver (a deadline on every wait). One retry on
-        # a fresh file; any other failure fails at once.
+    if res.returncode != 0 and (_LINK_LOST in res.stderr or _NO_ANSWER in res.stderr):
+        # franky-sim answers libfranka's 1 kHz loop in real time; on a CPU-starved test machine
+        # (a parallel test worker on 2 cores) it can miss the UDP exchange, or (seen once in six
+        # CI runs, not reproduced in 5 loaded runs since) stop answering a command. That is the
+        # simulator, not the EP adjustment under test: one retry on a fresh file. Rejected plans
+        # and squeezes outside their window, the other starved-simulator failures seen, are
+        # retried by the driver itself; any other failure fails at once.
         out.unlink(missing_ok=True)
         res = _capture(cmd)
     assert res.returncode == 0, res.stderr[-3000:]

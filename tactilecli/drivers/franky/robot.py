@@ -36,6 +36,7 @@ from __future__ import annotations
 import ctypes
 import ipaddress
 import json
+import os
 import signal
 import sys
 import threading
@@ -72,6 +73,20 @@ JOINT_NAMES: tuple[str, ...] = (*ARM_JOINTS, FINGER_JOINT)
 
 #: how long ``stop`` waits for a stopped gripper command to end (a real hand answers at once)
 HAND_STOP_WAIT_S = 2.0
+#: a gripper command that has not ended this long after its travel at the commanded speed is
+#: given up (s): the hand is stopped and the procedure fails with one line, instead of waiting
+#: for good on a hand (or simulator) that dropped the command
+HAND_SLACK_S = 5.0
+#: the longest one franky motion may run before the arm is stopped and the procedure fails (s);
+#: an EP's longest motion, a station move at relative_dynamics_factor 0.1, takes under 20 s
+MOTION_TIMEOUT_S = 60.0
+#: settling pauses (s) before each retry of a motion the planner rejected: Ruckig fails to
+#: synchronise a motion whose start state is still moving (franky-sim on a starved machine
+#: left the arm settling after a tap; seen as "Motion planner failed with error code -110")
+PLAN_RETRY_SETTLE_S = (0.2, 0.5, 1.0)
+#: a libfranka call that has not returned for this long while a procedure runs ends the process
+#: with one line (see :class:`_Watchdog`); the driver's own waits return every 2-10 ms
+STUCK_S = 30.0
 #: (Gripper, future) pairs whose command never ended: kept until the process exits (see above)
 _KEPT_FOR_PROCESS: list[tuple[Any, Any]] = []
 # pinned so that interpreter finalisation never frees it (and with it the Gripper or the future)
@@ -93,6 +108,64 @@ def _import_franky() -> Any:
     return franky
 
 
+class _Watchdog:
+    """Ends the process when a libfranka call made while a procedure runs never returns.
+
+    libfranka waits for a TCP answer without a deadline (``tcpBlockingReceiveResponse``), and a
+    robot, hand or simulator that drops one leaves the call, and with it the capture, blocked
+    for good, deaf to Ctrl-C (a clean-clone CI run sat 15 min in one such read). Python cannot
+    interrupt a blocked C++ call, so a thread watches the beats the driver's loops give (every
+    few milliseconds while they run) and, after :data:`STUCK_S` without one (3 s once Ctrl-C was
+    pressed), writes one ``error:`` line naming the procedure and the call and exits with code 1.
+    The recording being written stays a ``.partial`` file; the robot's own reflexes hold or stop
+    the arm when its connection ends.
+    """
+
+    def __init__(self, host: str) -> None:
+        self.host = host
+        self.what = ""
+        self.where = ""
+        self.ctrl_c = False
+        self._beat = time.monotonic()
+        self._armed = False
+        self._thread: threading.Thread | None = None
+        self._cond = threading.Condition()
+
+    def arm(self, what: str) -> None:
+        with self._cond:
+            self.what, self.ctrl_c = what, False
+            self._beat = time.monotonic()
+            self._armed = True
+            if self._thread is None:
+                self._thread = threading.Thread(target=self._run, name="franky-watchdog", daemon=True)
+                self._thread.start()
+            self._cond.notify()
+
+    def disarm(self) -> None:
+        with self._cond:
+            self._armed = False
+
+    def beat(self, where: str) -> None:
+        self.where = where
+        self._beat = time.monotonic()
+
+    def _run(self) -> None:
+        while True:
+            with self._cond:
+                while not self._armed:
+                    self._cond.wait()
+            time.sleep(0.2)
+            limit = 3.0 if self.ctrl_c else STUCK_S
+            stuck = time.monotonic() - self._beat
+            if self._armed and stuck > limit:
+                cause = "interrupted, and" if self.ctrl_c else ""
+                sys.stderr.write(f"error: robot {self.host}: {self.what}: {cause} a libfranka call ({self.where}) has "
+                                 f"not returned for {stuck:.0f} s: the robot or the hand stopped answering; exiting\n"
+                                 .replace(":  a", ": a"))
+                sys.stderr.flush()
+                os._exit(1)
+
+
 class _CtrlC:
     """SIGINT turned into a flag while a procedure runs, raised as KeyboardInterrupt by our loops.
 
@@ -102,8 +175,9 @@ class _CtrlC:
     Ctrl-C test). Our handler only sets a flag, which the motion and idle loops check.
     """
 
-    def __init__(self) -> None:
+    def __init__(self, watchdog: _Watchdog | None = None) -> None:
         self.hit = False
+        self.watchdog = watchdog
         self._prev: Any = None
 
     def __enter__(self) -> _CtrlC:
@@ -114,6 +188,8 @@ class _CtrlC:
 
     def _on_sigint(self, signum: int, frame: Any) -> None:
         self.hit = True
+        if self.watchdog is not None:
+            self.watchdog.ctrl_c = True
 
     def check(self) -> None:
         if self.hit:
@@ -194,7 +270,8 @@ class FrankyRobot:
         self._plan_xyz: tuple[float, float, float] | None = None
         self._quat0: np.ndarray | None = None
         self._lock = threading.Lock()
-        self._ctrl_c = _CtrlC()
+        self._watchdog = _Watchdog(host)
+        self._ctrl_c = _CtrlC(self._watchdog)
         self._buffer: list[Any] = []
         self._next_publish_ns: int | None = None
         self._width_cache = 0.0
@@ -335,6 +412,7 @@ class FrankyRobot:
         pub = _Publisher(self, sink)
         what = f"procedure {procedure.index} ({procedure.ep})"
         t0 = time.monotonic()
+        self._watchdog.arm(what)
         try:
             with self._ctrl_c:
                 for step in steps:
@@ -344,15 +422,18 @@ class FrankyRobot:
             self.stop()
             raise
         finally:
+            self._watchdog.disarm()
             self._plan_xyz = None
 
     def stop(self) -> None:
         if self._robot is not None:
+            self._watchdog.beat("Robot.stop")
             try:
                 self._robot.stop()
             except Exception:
                 pass
         if self._gripper is not None:
+            self._watchdog.beat("Gripper.stop")
             try:
                 self._gripper.stop()
             except Exception:
@@ -360,7 +441,11 @@ class FrankyRobot:
             self._end_hand_command()
 
     def close(self) -> None:
-        self.stop()
+        self._watchdog.arm("closing the connection")
+        try:
+            self.stop()
+        finally:
+            self._watchdog.disarm()
         if self._hand_unanswered is not None and self._gripper is not None:
             _KEPT_FOR_PROCESS.append((self._gripper, self._hand_unanswered))
             self.warn(f"robot {self.host}: the Franka Hand did not answer the stopped gripper command within "
@@ -387,10 +472,14 @@ class FrankyRobot:
         except Exception:
             pass
 
-    def _await_hand(self, pub: _Publisher, fut: Any) -> None:
-        """Publish while the gripper command ``fut`` runs; it stays pending for ``stop`` if interrupted."""
+    def _await_hand(self, pub: _Publisher, fut: Any, what: str, command: str, travel_m: float, speed_m_s: float) -> None:
+        """Publish while the gripper command ``fut`` runs, for at most its travel time plus
+        :data:`HAND_SLACK_S`; it stays pending for ``stop`` if interrupted or given up."""
+        timeout_s = abs(travel_m) / max(speed_m_s, 1e-3) + HAND_SLACK_S
         self._hand_pending = fut
-        self._idle(pub, 0.0, until=lambda: bool(fut.wait(0.0)))
+        if not self._idle(pub, timeout_s, until=lambda: bool(fut.wait(0.0))):
+            raise DriverError(f"{what}: the Franka Hand did not finish the {command} within {timeout_s:.1f} s "
+                              f"(hand stopped); is the hand connected and not blocked?")
         self._hand_pending = None
 
     def facts(self) -> Mapping[str, str]:
@@ -452,6 +541,7 @@ class FrankyRobot:
             return 0.0
         now = time.monotonic_ns()
         if now - self._width_read_ns >= 9_000_000:  # at most ~100 reads/s (each is a network read)
+            self._watchdog.beat("Gripper.width")
             try:
                 self._width_cache = float(self._gripper.width)
             except Exception:
@@ -460,6 +550,7 @@ class FrankyRobot:
         return self._width_cache
 
     def _recover(self, what: str) -> None:
+        self._watchdog.beat("Robot.recover_from_errors")
         try:
             ok = bool(self._robot.recover_from_errors())
         except Exception as exc:
@@ -486,18 +577,21 @@ class FrankyRobot:
         elif isinstance(step, MoveTo):
             station = self.config.stations[step.station]
             rdf = self.config.relative_dynamics_factor
-            if station.q is not None:
-                self._move(what, franky.JointMotion(list(station.q), relative_dynamics_factor=rdf), pub)
-                return
-            targets = []
-            if step.via_hover:
-                targets.append(station_target(station.xyz, CARRY_HEIGHT_M))
-            targets.append(station_target(station.xyz, step.height_m))
-            wps = [
-                franky.CartesianWaypoint(franky.Affine(list(xyz or ()), self._quat0), franky.ReferenceType.Absolute)
-                for xyz in targets
-            ]
-            self._move(what, franky.CartesianWaypointMotion(wps, relative_dynamics_factor=rdf), pub)
+
+            def station_motion() -> Any:  # absolute targets: a retry goes to the same place
+                if station.q is not None:
+                    return franky.JointMotion(list(station.q), relative_dynamics_factor=rdf)
+                targets = []
+                if step.via_hover:
+                    targets.append(station_target(station.xyz, CARRY_HEIGHT_M))
+                targets.append(station_target(station.xyz, step.height_m))
+                wps = [
+                    franky.CartesianWaypoint(franky.Affine(list(xyz or ()), self._quat0), franky.ReferenceType.Absolute)
+                    for xyz in targets
+                ]
+                return franky.CartesianWaypointMotion(wps, relative_dynamics_factor=rdf)
+
+            self._move(what, station_motion(), pub, station_motion)
         elif isinstance(step, Gripper):
             self._hand(what, step.action, pub)
         elif isinstance(step, JointSweep):
@@ -529,11 +623,13 @@ class FrankyRobot:
 
             p_start = np.asarray(self._robot.state.O_T_EE_d.translation, dtype=np.float64)
 
+            def back() -> Any:
+                return franky.CartesianMotion(franky.Affine(p_start.tolist(), self._quat0), franky.ReferenceType.Absolute,
+                                              relative_dynamics_factor=self.config.relative_dynamics_factor)
+
             def path_again() -> Any:
                 # a retry starts from where the first try left the arm: back to the start first
-                back = franky.CartesianMotion(franky.Affine(p_start.tolist(), self._quat0), franky.ReferenceType.Absolute,
-                                              relative_dynamics_factor=self.config.relative_dynamics_factor)
-                self._move(what, back, pub)
+                self._move(what, back(), pub, back)
                 return path()
 
             self._move(what, path(), pub, path_again)
@@ -547,11 +643,14 @@ class FrankyRobot:
         if g is None:
             return  # no hand attached: the object is fixed to the flange
         gc = self.config.grasp
+        width0 = self._gripper_width()
         if action == "open":
             fut = g.move_async(gc.open_width_m, gc.speed_m_s)
+            travel = gc.open_width_m - width0
         else:
             fut = g.grasp_async(gc.width_m, gc.speed_m_s, gc.force_n, epsilon_inner=gc.tolerance_m, epsilon_outer=gc.tolerance_m)
-        self._await_hand(pub, fut)
+            travel = max(width0, gc.open_width_m)
+        self._await_hand(pub, fut, what, f"gripper {action}", travel, gc.speed_m_s)
         try:
             ok = fut.get()
         except Exception as exc:
@@ -563,75 +662,97 @@ class FrankyRobot:
             )
 
     def _move(self, what: str, motion: Any, pub: _Publisher, make: Callable[[], Any] | None = None) -> None:
-        """Run one franky motion, publishing as it goes. A motion the planner rejects at its
-        start (Ruckig synchronisation, "Motion planner failed") is retried once after the arm
-        settled for 0.2 s, with ``make()`` building a fresh motion (franky motions run once)."""
+        """Run one franky motion, publishing as it goes, for at most :data:`MOTION_TIMEOUT_S`.
+        A motion the planner rejects (Ruckig, "Motion planner failed") is retried after the arm
+        settled for each of :data:`PLAN_RETRY_SETTLE_S` in turn, with ``make()`` building a fresh
+        motion (franky motions run once); without ``make`` it fails at once."""
         robot = self._robot
-        if robot.has_errors:
-            self._recover(what)
-        motion.register_callback(self._callback)
-        self._drain()
-        try:
-            robot.move(motion, asynchronous=True)
-            while not robot.join_motion(0.01):
-                self._ctrl_c.check()
-                pub.feed(self._drain())
-        except Exception as exc:
-            pub.feed(self._drain())
-            if make is not None and "planner failed" in str(exc):
-                if robot.has_errors:
-                    self._recover(what)
-                self._idle(pub, 0.2)
-                self._move(what, make(), pub, None)
-                return
-            errors = ""
-            try:
-                errors = str(robot.state.last_motion_errors)
-            except Exception:
-                pass
-            try:
+        settles = list(PLAN_RETRY_SETTLE_S) if make is not None else []
+        while True:
+            if robot.has_errors:
                 self._recover(what)
-                tail = "errors recovered, arm holds"
-            except DriverError as rec:
-                tail = str(rec)
-            raise DriverError(f"{what}: motion aborted by the robot: {exc} {errors}; {tail}".replace("  ", " ")) from exc
-        pub.feed(self._drain())
+            motion.register_callback(self._callback)
+            self._drain()
+            deadline = time.monotonic() + MOTION_TIMEOUT_S
+            try:
+                self._watchdog.beat("Robot.move")
+                robot.move(motion, asynchronous=True)
+                while not robot.join_motion(0.01):
+                    self._ctrl_c.check()
+                    self._watchdog.beat("Robot.join_motion")
+                    pub.feed(self._drain())
+                    if time.monotonic() > deadline:
+                        raise DriverError(f"{what}: the motion did not finish within {MOTION_TIMEOUT_S:g} s (arm "
+                                          "stopped); is the robot in FCI mode and not held by its brakes or the user stop?")
+            except DriverError:
+                raise
+            except Exception as exc:
+                pub.feed(self._drain())
+                if settles and make is not None and "planner failed" in str(exc):
+                    if robot.has_errors:
+                        self._recover(what)
+                    self._idle(pub, settles.pop(0))
+                    motion = make()
+                    continue
+                errors = ""
+                try:
+                    errors = str(robot.state.last_motion_errors)
+                except Exception:
+                    pass
+                try:
+                    self._recover(what)
+                    tail = "errors recovered, arm holds"
+                except DriverError as rec:
+                    tail = str(rec)
+                raise DriverError(f"{what}: motion aborted by the robot: {exc} {errors}; {tail}".replace("  ", " ")) from exc
+            pub.feed(self._drain())
+            return
 
-    def _idle(self, pub: _Publisher, duration_s: float, until: Callable[[], bool] | None = None) -> None:
-        """Publish the robot state while nothing moves the arm, for ``duration_s`` or ``until()``."""
+    def _idle(self, pub: _Publisher, duration_s: float, until: Callable[[], bool] | None = None) -> bool:
+        """Publish the robot state while nothing moves the arm, until ``until()`` holds (True) or
+        for ``duration_s`` (False when ``until`` was given and did not hold by then)."""
         robot = self._robot
         deadline = time.monotonic() + duration_s
         while True:
             self._ctrl_c.check()
+            self._watchdog.beat("Robot.state")
             pub.feed([robot.state])
-            if until is not None:
-                if until():
-                    return
-            elif time.monotonic() >= deadline:
-                return
+            if until is not None and until():
+                return True
+            if time.monotonic() >= deadline:
+                return until is None
             time.sleep(0.002)
 
     def _squeeze(self, what: str, step: Squeeze, pub: _Publisher) -> None:
         g = self._gripper
         if g is None:
             raise DriverError(f"{what}: needs a gripper (driver config has \"gripper\": false)")
+        self._watchdog.beat("Gripper.width")
         width0 = float(g.width)
         target = max(0.0, width0 - step.depth_m)
         for k in range(step.cycles):
             t0 = time.monotonic()
-            fut = g.grasp_async(target, step.speed_m_s, step.force_n, epsilon_inner=step.depth_m + 0.01, epsilon_outer=0.01)
-            self._await_hand(pub, fut)
-            try:
-                ok = fut.get()
-            except Exception as exc:
-                raise DriverError(f"{what}: squeeze {k + 1}: gripper error: {exc}") from exc
-            if not ok:
+            for attempt in (1, 2):
+                fut = g.grasp_async(target, step.speed_m_s, step.force_n, epsilon_inner=step.depth_m + 0.01,
+                                    epsilon_outer=0.01)
+                self._await_hand(pub, fut, what, f"squeeze {k + 1}", step.depth_m, step.speed_m_s)
+                try:
+                    ok, problem = bool(fut.get()), ""
+                except Exception as exc:
+                    ok, problem = False, str(exc)
+                if ok:
+                    break
+                if attempt == 1:
+                    # a grasp reported outside its window is commanded once more (harmless: the same
+                    # close again); franky-sim on a starved machine declares a close settled early
+                    continue
                 raise DriverError(
-                    f"{what}: squeeze {k + 1}: grasp to {target * 1000:.1f} mm with {step.force_n} N failed "
-                    f"(width now {float(g.width) * 1000:.1f} mm): is the object still held?"
+                    f"{what}: squeeze {k + 1}: grasp to {target * 1000:.1f} mm with {step.force_n} N failed twice "
+                    f"({problem or 'outside its window'}; width now {float(g.width) * 1000:.1f} mm): "
+                    "is the object still held?"
                 )
             fut = g.move_async(width0, step.speed_m_s)
-            self._await_hand(pub, fut)
+            self._await_hand(pub, fut, what, f"release after squeeze {k + 1}", step.depth_m, step.speed_m_s)
             rest = step.cycle_s - (time.monotonic() - t0)
             if rest > 0:
                 self._idle(pub, rest)
