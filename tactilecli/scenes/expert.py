@@ -86,9 +86,10 @@ class ExpertConfig:
     open_margin_m: float = 0.025     # opened width above the object's width
     pour_angle_rad: float = 2.1      # wrist roll while pouring (~120 degrees)
     pour_max_s: float = 5.0          # give up tilting after this long
-    #: the tilt back after a pour rises this much (m): an upright container over the sink then
-    #: looks different before the pour (tilt next) and after it (carry on), which a policy that
-    #: sees only the present state could not tell apart when the tilt came back in place
+    #: after a pour the container rises this much (m), still tilted, and tilts back up there: an
+    #: upright container over the sink then looks different before the pour (tilt next) and after
+    #: it (carry on), and a tilting-back container differs from a tilting-down one at the same
+    #: angle; a policy that sees only the present state could tell neither pair apart otherwise
     pour_lift_m: float = 0.08
     settle_steps: int = 6            # steps to wait after closing / opening
     #: steps held still at the grasp pose before the gripper closes (0.33 s at 15 Hz): the arm's
@@ -423,7 +424,12 @@ class Expert:
         while self.sim.content_left[i] > 0.01 * max(spec.content_mass_kg, 1e-9) and waited < limit:
             waited += 1
             yield self._action()
-        yield from self.carry(tcp_goal + np.array([0.0, 0.0, cfg.pour_lift_m]), rot, duration_s=1.2)
+        # Rise while still tilted, then tilt back up there: the way back never crosses the way
+        # down (a tilt back that rose as it turned passed within 7 mm of the tilting-down states
+        # at the same angle, and a state policy averaged "tilt on" and "tilt back" into a hold)
+        top = tcp_goal + np.array([0.0, 0.0, cfg.pour_lift_m])
+        yield from self.carry(top, tilted, duration_s=0.8)
+        yield from self.carry(top, rot, duration_s=1.2)
 
     def open_box(self, i: int) -> Iterator[np.ndarray]:
         """Grasp the knob of box ``i`` from the top and pull the tray out towards the robot."""

@@ -182,6 +182,17 @@ def test_pour_tilts_back_higher_than_it_tilted() -> None:
     assert len(before) and len(after)
     # the first upright pose after the pour against the last one before it
     assert after[0] - before[-1] > 0.6 * ExpertConfig().pour_lift_m
+    # tilting back passes every angle higher than tilting down passed it (the two ways apart)
+    full = np.flatnonzero(tilts > tilts.max() - 5)  # at the pour angle
+    down_t, down_z = tilts[: full[0]], z[: full[0]]
+    back = np.arange(len(tilts)) > full[-1]
+    compared = 0
+    for t_back, z_back in zip(tilts[back], z[back], strict=True):
+        near = np.abs(down_t - t_back) < 5
+        if 20 < t_back < tilts.max() - 10 and near.any():
+            compared += 1
+            assert z_back - down_z[near].max() > 0.6 * ExpertConfig().pour_lift_m, (t_back, z_back)
+    assert compared >= 5
 
 
 def test_every_segment_starts_at_home() -> None:
