@@ -72,8 +72,10 @@ def expert_plan(expert: Expert, task: str, i: int, strategy: str) -> Iterator[np
 
 def return_home(expert: Expert) -> Iterator[np.ndarray]:
     """The scripted move between two objects' segments: from wherever the arm is (``DONE_Q``
-    after an expert segment), up, across and exactly into ``HOME_Q``; the gripper stays as it is."""
-    yield from expert.home(HOME_Q)
+    after an expert segment), up, across and exactly into ``HOME_Q``; the gripper stays as it is.
+    Nothing when the arm is there already (after an idle open-box segment)."""
+    if float(np.max(np.abs(expert.q - np.asarray(HOME_Q)))) > 1e-4:
+        yield from expert.home(HOME_Q)
 
 
 def run_expert(env: TaskEnv, *, on_step: Callable[[StepRecord], None] | None = None,
