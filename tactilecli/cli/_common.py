@@ -20,6 +20,7 @@ Conventions (see docs/architecture.md):
 
 from __future__ import annotations
 
+import errno
 import functools
 import json
 import signal
@@ -52,6 +53,27 @@ STATE = _State()
 
 F = TypeVar("F", bound=Callable[..., Any])
 
+#: OS errors that say something about the machine, not about the toolkit: one line with a hint
+#: (any other OSError is a bug and keeps its traceback)
+ENVIRONMENT_ERRNOS: dict[int, str] = {
+    errno.ENOSPC: "free some space",
+    errno.EDQUOT: "free some space or raise the disk quota",
+    errno.EFBIG: "the file size limit (ulimit -f) is too small",
+    errno.EACCES: "check the folder's permissions",
+    errno.EPERM: "check the folder's permissions",
+    errno.EROFS: "the file system is read-only; choose another folder",
+}
+
+
+def environment_error_line(exc: OSError) -> str | None:
+    """The one line for an OS error about the machine (disk full, no permission), else None."""
+    hint = ENVIRONMENT_ERRNOS.get(exc.errno or -1)
+    if hint is None:
+        return None
+    what = (exc.strerror or str(exc)).lower()
+    where = f": {exc.filename}" if exc.filename else ""
+    return f"{what}{where}; {hint}, then run the command again (finished parts are kept)"
+
 
 def _interrupt_once(signum: int, frame: Any) -> None:
     """The first SIGINT: ignore every later one, then interrupt the command."""
@@ -83,6 +105,14 @@ def cli_command(fn: F) -> F:
             if STATE.debug:
                 console.print_exception()
             console.print(f"[bold red]error:[/] {escape(str(exc))}", markup=True, soft_wrap=True)
+            raise typer.Exit(1) from None
+        except OSError as exc:
+            line = environment_error_line(exc)
+            if line is None:
+                raise
+            if STATE.debug:
+                console.print_exception()
+            console.print(f"[bold red]error:[/] {escape(line)}", markup=True, soft_wrap=True)
             raise typer.Exit(1) from None
         except Terminated:
             previous = previous_term = signal.SIG_IGN if in_main else None  # off until the process exits
