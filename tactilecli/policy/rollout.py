@@ -16,6 +16,8 @@ evaluation") and a frame strip ``RUN/rollouts/<task>-<objects>/episode<k>.png`` 
 
 from __future__ import annotations
 
+import shutil
+import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -165,6 +167,7 @@ def evaluate_policy(
     if state_obs and strips == 0:
         extra["render"] = False  # nothing looks at the cameras
     env = factory(task, objects=objects, seed=seed, image_size=(h, w), n_mics=policy.config.model.n_mics, **extra)
+    scratch = Path(tempfile.mkdtemp(prefix="tactilecli-explore-"))  # one object's exploration at a time
     try:
         for ep in range(episodes):
             if state_obs and hasattr(env, "render_images"):
@@ -179,8 +182,11 @@ def evaluate_policy(
                 truth = _labels_of(obj.spec)
                 exploration = None
                 if kind not in (ContextKind.none, ContextKind.oracle):
-                    exploration = env.exploration(i, eps=eps, seed=seed * 10_007 + ep)
+                    exploration = env.exploration(i, eps=eps, seed=seed * 10_007 + ep,
+                                                  out=scratch / f"explore-e{ep}-o{i}.mcap")
                 ctx, info = provider.rollout(exploration, truth, eps=eps)
+                if exploration is not None:
+                    Path(exploration).unlink(missing_ok=True)  # 38 MB each; the context is kept
                 inferred.append(info)
                 runner.reset(ctx, np.asarray(observation.objects[i].xyz, np.float32))
                 n = 0
@@ -217,6 +223,7 @@ def evaluate_policy(
             if on_progress is not None:
                 on_progress(ep + 1, episodes, f"episode {ep + 1}/{episodes}")
     finally:
+        shutil.rmtree(scratch, ignore_errors=True)
         close = getattr(env, "close", None)
         if callable(close):
             close()

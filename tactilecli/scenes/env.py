@@ -164,8 +164,8 @@ class TaskEnv:
             return np.zeros((h, w, 3), np.uint8)
         return np.concatenate(self._strip, axis=1)
 
-    def exploration(self, i: int, *, eps: list[str] | None = None, seed: int = 0, out: Path | None = None) -> Path:
-        """A fresh exploration recording of object ``i`` through the synthetic world's capture."""
+    def exploration(self, i: int, *, out: Path, eps: list[str] | None = None, seed: int = 0) -> Path:
+        """A fresh exploration recording of object ``i`` through the synthetic world's capture, at ``out``."""
         from tactilecli.scenes.explore import explore_object
 
         sim = self._require()

@@ -9,7 +9,6 @@ the capture function is looked up when called; pass ``capture=`` to use another 
 from __future__ import annotations
 
 import importlib
-import tempfile
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -20,9 +19,10 @@ from tactilecli.scenes._spec import SceneObjectSpec
 __all__ = ["explore_object"]
 
 
-def explore_object(spec: SceneObjectSpec, *, eps: list[str] | None = None, seed: int = 0, out: Path | None = None,
+def explore_object(spec: SceneObjectSpec, *, out: Path, eps: list[str] | None = None, seed: int = 0,
                    capture: Callable[..., Path] | None = None) -> Path:
-    """Capture one exploration trial of ``spec`` and return the recording's path."""
+    """Capture one exploration trial of ``spec`` into ``out`` (an ``.mcap`` path the caller owns:
+    a rollout explores every object it meets, 38 MB each) and return the recording's path."""
     if spec.source is None:
         raise ConfigError(f"object {spec.object_id}: no world ObjectSpec to explore")
     if capture is None:
@@ -30,9 +30,6 @@ def explore_object(spec: SceneObjectSpec, *, eps: list[str] | None = None, seed:
             capture = importlib.import_module("tactilecli.drivers.trials").capture_trial
         except (ImportError, AttributeError) as exc:
             raise ConfigError(f"exploration needs tactilecli.drivers.trials.capture_trial ({exc})") from exc
-    if out is None:
-        folder = Path(tempfile.mkdtemp(prefix="tactilecli-explore-"))
-        out = folder / f"{spec.object_id.replace(':', '_')}-s{seed}.mcap"
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     kwargs: dict[str, Any] = {"seed": seed, "trial_id": f"{spec.object_id.replace(':', '-')}-explore-s{seed}"}

@@ -56,6 +56,7 @@ class DoubleEnv:
         self.workdir = workdir
         self.radius = radius
         self.explorations: list[tuple[int, tuple[str, ...] | None]] = []
+        self.exploration_paths: list[Path] = []
         self.frames: list[np.ndarray] = []
 
     def _obs(self) -> Observation:
@@ -106,11 +107,11 @@ class DoubleEnv:
         self.q = self.q0.copy()
         return self._obs()
 
-    def exploration(self, i: int, *, eps: list[str] | None = None, seed: int = 0) -> Path:
+    def exploration(self, i: int, *, out: Path, eps: list[str] | None = None, seed: int = 0) -> Path:
         self.explorations.append((i, tuple(eps) if eps else None))
-        path = self.workdir / f"explore-{seed}-{i}.mcap"
-        path.write_bytes(b"exploration stand-in")
-        return path
+        out.write_bytes(b"exploration stand-in")
+        self.exploration_paths.append(out)
+        return out
 
     def result(self) -> EpisodeResult:
         rows = list(self.placed)

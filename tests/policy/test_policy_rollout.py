@@ -123,6 +123,10 @@ def test_text_context_explores_with_favoured_eps_only(tmp_path: Path, demoset: P
     assert doc["eps"] == ["squeeze", "shake"]
     assert [e for _, e in calls] == [["squeeze", "shake"]] * 3
     assert made[0].explorations == [(0, ("squeeze", "shake")), (1, ("squeeze", "shake")), (2, ("squeeze", "shake"))]
+    # each exploration is removed once its context is inferred, and its folder at the end (they
+    # were left in /tmp, 38 MB per object, until a rollout filled the disk)
+    paths = made[0].exploration_paths
+    assert len(set(paths)) == 3 and not any(p.exists() for p in paths) and not paths[0].parent.exists()
     # the decoded properties, not the labels, are what the policy saw
     assert all(t["inferred"]["content"] == "empty" for t in doc["trials"])
 

@@ -108,4 +108,4 @@ def test_exploration_of_a_scene_object_is_the_same_world_object(tmp_path) -> Non
     assert (facts["content"], facts["fill"], facts["rigidity"]) == (spec.content, spec.fill, spec.rigidity)
     assert {e.ep for e in rec.events} == {"shake"}
     with pytest.raises(ConfigError, match="object index 3"):
-        env.exploration(3)
+        env.exploration(3, out=tmp_path / "x.mcap")
