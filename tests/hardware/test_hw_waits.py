@@ -31,6 +31,7 @@ from .test_hw_franky_sim import ListSink
 
 def test_a_motion_past_its_deadline_stops_the_arm_with_one_line(franky_sim, monkeypatch) -> None:
     monkeypatch.setattr(franky_robot, "MOTION_TIMEOUT_S", 0.4)
+    monkeypatch.setattr(franky_robot, "PLAN_RETRY_SETTLE_S", (0.05,))  # one retry, which overruns too
     robot = FrankyRobot(franky_sim.host, FrankyConfig.from_dict({"relative_dynamics_factor": 0.05}))
     robot.connect()
     try:
@@ -40,7 +41,7 @@ def test_a_motion_past_its_deadline_stops_the_arm_with_one_line(franky_sim, monk
         with pytest.raises(DriverError, match=r"procedure 0 \(transit\): the motion did not finish within 0.4 s "
                                               r"\(arm stopped\)"):
             robot.execute(proc, sink)
-        assert time.monotonic() - t0 < 3.0  # a 0.05-speed move takes far longer
+        assert time.monotonic() - t0 < 6.0  # a 0.05-speed move takes far longer
         assert len(sink.joints) > 10
         time.sleep(1.0)  # the simulated arm comes to rest within about 0.6 s of the stop
         q = robot._q_now()
@@ -89,9 +90,11 @@ class _Hand:
 class _Arm:
     """The arm between motions: a state whose clock advances; ``move`` fails ``rejects`` times."""
 
-    def __init__(self, rejects: int = 0) -> None:
+    def __init__(self, rejects: int = 0, hangs: int = 0) -> None:
         self.ms = 0
         self.rejects = rejects
+        self.hangs = hangs
+        self.stops = 0
         self.moves = 0
         self.has_errors = False
 
@@ -108,13 +111,16 @@ class _Arm:
             raise RuntimeError("libfranka: Motion planner failed with error code -110")
 
     def join_motion(self, timeout: float) -> bool:
+        if self.moves <= self.hangs and self.stops < self.moves:
+            time.sleep(timeout)
+            return False  # a motion that never ends until stopped
         return True
 
     def recover_from_errors(self) -> bool:
         return True
 
     def stop(self) -> None:
-        pass
+        self.stops += 1
 
 
 class _Motion:
@@ -227,3 +233,21 @@ def test_ctrl_c_during_a_call_that_never_returns_ends_the_process_in_seconds(tmp
     assert proc.returncode == 1 and time.monotonic() - t0 < 10
     assert "procedure 3 (tap_table): interrupted, and a libfranka call (Robot.state) has not returned" in err
     assert len(err.strip().splitlines()) == 1
+
+
+def test_a_motion_that_overruns_its_planned_time_is_stopped_and_retried(monkeypatch) -> None:
+    """franky-sim on a starved CI machine left a 3 s tap_cavity path running for good (the
+    capture sat in it until the test's timeout): a path with a known duration gets 3 x that + 5 s."""
+    monkeypatch.setattr(franky_robot, "PLAN_RETRY_SETTLE_S", (0.01, 0.02))
+    arm = _Arm(hangs=1)
+    robot, pub = _robot(arm=arm)
+    t0 = time.monotonic()
+    robot._move("procedure 14 (tap_cavity)", _Motion(), pub, _Motion, duration_s=0.1)
+    assert 5.3 < time.monotonic() - t0 < 8.0  # 3 x 0.1 + 5 s, then the retry ends at once
+    assert arm.moves == 2 and arm.stops == 1
+    arm = _Arm(hangs=3)
+    robot, pub = _robot(arm=arm)
+    monkeypatch.setattr(franky_robot, "MOTION_TIMEOUT_S", 0.2)  # caps the planned-time deadline
+    with pytest.raises(DriverError, match=r"procedure 14 \(tap_cavity\): the motion did not finish within 0.2 s"):
+        robot._move("procedure 14 (tap_cavity)", _Motion(), pub, _Motion, duration_s=0.1)
+    assert arm.moves == 3 and arm.stops == 3

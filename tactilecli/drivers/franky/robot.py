@@ -605,7 +605,7 @@ class FrankyRobot:
                     wps.append(franky.JointWaypoint(q.tolist(), minimum_time=franky.Duration(int(round(t * 1000)))))
                 return franky.JointWaypointMotion(wps, relative_dynamics_factor=1.0)
 
-            self._move(what, sweep(), pub, sweep)
+            self._move(what, sweep(), pub, sweep, duration_s=sum(t for _, t in step.waypoints()))
         elif isinstance(step, CartesianPath):
             def path() -> Any:
                 start = self._robot.state.O_T_EE_d
@@ -632,7 +632,7 @@ class FrankyRobot:
                 self._move(what, back(), pub, back)
                 return path()
 
-            self._move(what, path(), pub, path_again)
+            self._move(what, path(), pub, path_again, duration_s=sum(t for _, t in step.waypoints))
         elif isinstance(step, Squeeze):
             self._squeeze(what, step, pub)
         else:  # pragma: no cover - plan_procedure only makes the steps above
@@ -661,19 +661,24 @@ class FrankyRobot:
                 f"{gc.width_m * 1000:.0f} ± {gc.tolerance_m * 1000:.0f} mm, driver config 'grasp')"
             )
 
-    def _move(self, what: str, motion: Any, pub: _Publisher, make: Callable[[], Any] | None = None) -> None:
-        """Run one franky motion, publishing as it goes, for at most :data:`MOTION_TIMEOUT_S`.
-        A motion the planner rejects (Ruckig, "Motion planner failed") is retried after the arm
-        settled for each of :data:`PLAN_RETRY_SETTLE_S` in turn, with ``make()`` building a fresh
-        motion (franky motions run once); without ``make`` it fails at once."""
+    def _move(self, what: str, motion: Any, pub: _Publisher, make: Callable[[], Any] | None = None,
+              duration_s: float | None = None) -> None:
+        """Run one franky motion, publishing as it goes, for at most ``3 * duration_s + 5`` s
+        (its planned duration) or :data:`MOTION_TIMEOUT_S` when that is not known. A motion the
+        planner rejects (Ruckig, "Motion planner failed") or that overruns its deadline is
+        stopped and retried after the arm settled for each of :data:`PLAN_RETRY_SETTLE_S` in
+        turn, with ``make()`` building a fresh motion (franky motions run once); without
+        ``make`` it fails at once."""
         robot = self._robot
         settles = list(PLAN_RETRY_SETTLE_S) if make is not None else []
+        limit_s = MOTION_TIMEOUT_S if duration_s is None else min(MOTION_TIMEOUT_S, 3.0 * duration_s + 5.0)
         while True:
             if robot.has_errors:
                 self._recover(what)
             motion.register_callback(self._callback)
             self._drain()
-            deadline = time.monotonic() + MOTION_TIMEOUT_S
+            deadline = time.monotonic() + limit_s
+            overran = False
             try:
                 self._watchdog.beat("Robot.move")
                 robot.move(motion, asynchronous=True)
@@ -682,10 +687,8 @@ class FrankyRobot:
                     self._watchdog.beat("Robot.join_motion")
                     pub.feed(self._drain())
                     if time.monotonic() > deadline:
-                        raise DriverError(f"{what}: the motion did not finish within {MOTION_TIMEOUT_S:g} s (arm "
-                                          "stopped); is the robot in FCI mode and not held by its brakes or the user stop?")
-            except DriverError:
-                raise
+                        overran = True
+                        break
             except Exception as exc:
                 pub.feed(self._drain())
                 if settles and make is not None and "planner failed" in str(exc):
@@ -706,7 +709,34 @@ class FrankyRobot:
                     tail = str(rec)
                 raise DriverError(f"{what}: motion aborted by the robot: {exc} {errors}; {tail}".replace("  ", " ")) from exc
             pub.feed(self._drain())
-            return
+            if not overran:
+                return
+            self._end_motion()
+            if not (settles and make is not None):
+                raise DriverError(f"{what}: the motion did not finish within {limit_s:g} s (arm stopped); is the "
+                                  "robot in FCI mode and not held by its brakes or the user stop?")
+            # franky-sim on a starved machine once left a 3 s tap running for good: stop, retry
+            if robot.has_errors:
+                self._recover(what)
+            self._idle(pub, settles.pop(0))
+            motion = make()
+
+    def _end_motion(self) -> None:
+        """Stop the motion in progress and wait (up to 2 s) until franky has ended it."""
+        robot = self._robot
+        self._watchdog.beat("Robot.stop")
+        try:
+            robot.stop()
+        except Exception:
+            pass
+        end = time.monotonic() + 2.0
+        while time.monotonic() < end:
+            self._watchdog.beat("Robot.join_motion")
+            try:
+                if robot.join_motion(0.01):
+                    return
+            except Exception:
+                return  # a stopped motion may end with an exception: it has ended
 
     def _idle(self, pub: _Publisher, duration_s: float, until: Callable[[], bool] | None = None) -> bool:
         """Publish the robot state while nothing moves the arm, until ``until()`` holds (True) or
