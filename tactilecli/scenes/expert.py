@@ -425,8 +425,8 @@ class Expert:
             waited += 1
             yield self._action()
         # Rise while still tilted, then tilt back up there: the way back never crosses the way
-        # down (a tilt back that rose as it turned passed within 7 mm of the tilting-down states
-        # at the same angle, and a state policy averaged "tilt on" and "tilt back" into a hold)
+        # down (a tilt back that rose as it turned passed about a centimetre from the tilting-down
+        # states at the same angle, and a state policy averaged "tilt on" and "tilt back" into a hold)
         top = tcp_goal + np.array([0.0, 0.0, cfg.pour_lift_m])
         yield from self.carry(top, tilted, duration_s=0.8)
         yield from self.carry(top, rot, duration_s=1.2)

@@ -158,10 +158,9 @@ class _Watchdog:
             limit = 3.0 if self.ctrl_c else STUCK_S
             stuck = time.monotonic() - self._beat
             if self._armed and stuck > limit:
-                cause = "interrupted, and" if self.ctrl_c else ""
-                sys.stderr.write(f"error: robot {self.host}: {self.what}: {cause} a libfranka call ({self.where}) has "
-                                 f"not returned for {stuck:.0f} s: the robot or the hand stopped answering; exiting\n"
-                                 .replace(":  a", ": a"))
+                cause = "interrupted, and a" if self.ctrl_c else "a"
+                sys.stderr.write(f"error: robot {self.host}: {self.what}: {cause} libfranka call ({self.where}) has "
+                                 f"not returned for {stuck:.0f} s: the robot or the hand stopped answering; exiting\n")
                 sys.stderr.flush()
                 os._exit(1)
 
@@ -692,10 +691,7 @@ class FrankyRobot:
             except Exception as exc:
                 pub.feed(self._drain())
                 if settles and make is not None and "planner failed" in str(exc):
-                    if robot.has_errors:
-                        self._recover(what)
-                    self._idle(pub, settles.pop(0))
-                    motion = make()
+                    motion = self._settle_and_rebuild(what, pub, settles.pop(0), make)
                     continue
                 errors = ""
                 try:
@@ -716,10 +712,14 @@ class FrankyRobot:
                 raise DriverError(f"{what}: the motion did not finish within {limit_s:g} s (arm stopped); is the "
                                   "robot in FCI mode and not held by its brakes or the user stop?")
             # franky-sim on a starved machine once left a 3 s tap running for good: stop, retry
-            if robot.has_errors:
-                self._recover(what)
-            self._idle(pub, settles.pop(0))
-            motion = make()
+            motion = self._settle_and_rebuild(what, pub, settles.pop(0), make)
+
+    def _settle_and_rebuild(self, what: str, pub: _Publisher, settle_s: float, make: Callable[[], Any]) -> Any:
+        """Before a retry: clear errors, hold ``settle_s`` while publishing, build a fresh motion."""
+        if self._robot.has_errors:
+            self._recover(what)
+        self._idle(pub, settle_s)
+        return make()
 
     def _end_motion(self) -> None:
         """Stop the motion in progress and wait (up to 2 s) until franky has ended it."""
