@@ -26,6 +26,10 @@ SIDE_Q = (0.0, 0.67, 0.36, -2.86, 2.6, 1.31, -2.68)
 SIDE_SEEDS = (SIDE_Q, (0.0, 1.5, -0.94, -2.3, -2.2, 2.2, -1.14), (0.0, 0.5, 0.0, -2.4, 0.0, 4.2, 0.78))
 
 
+#: the most a transit step moves the IK seed towards the blended posture (rad): the seed stays
+#: next to the previous step's solution, so the path has no jump from one IK branch to another
+TRANSIT_STEP_RAD = 0.1
+
 #: Side posture families by approach class (see Expert.rest_posture); the arm is the same in every scene.
 _REFERENCE_REST: dict[int, np.ndarray] = {}
 
@@ -238,6 +242,34 @@ class Expert:
             self.q = q0 + (10 * s**3 - 15 * s**4 + 6 * s**5) * (q1 - q0)
             yield self._action()
 
+    def transit(self, q1: np.ndarray, *, duration_s: float | None = None) -> Iterator[np.ndarray]:
+        """A free move into posture ``q1`` (7,) along the straight line between the two TCP poses.
+
+        Each step solves IK for the line's pose (orientation slerped) from the posture blended
+        between the start and ``q1`` (seed and null-space target), so the hand stays on the line
+        and arrives in ``q1``'s family. A plain joint-space interpolation between postures of
+        different families swings the hand far off that line: from ``HOME_Q`` to a side-grasp
+        posture at carry height (0.40 m) it dipped to 0.16 m, through a 14.5 cm container
+        standing beside the goal."""
+        q0 = self.q.copy()
+        q1 = np.asarray(q1, dtype=float)
+        p0, r0 = self._fk(q0)
+        p1, r1 = self._fk(q1)
+        if duration_s is None:
+            duration_s = max(0.8, float(np.linalg.norm(p1 - p0)) / self.cfg.speed_m_s, float(np.max(np.abs(q1 - q0))) / 1.2)
+        n = max(1, int(round(duration_s * CONTROL_HZ)))
+        for k in range(1, n):
+            s = k / n
+            s = 10 * s**3 - 15 * s**4 + 6 * s**5
+            blend = q0 + s * (q1 - q0)
+            seed = self.q + np.clip(blend - self.q, -TRANSIT_STEP_RAD, TRANSIT_STEP_RAD)
+            self.q, err = self.sim.solve_ik(p0 + s * (p1 - p0), _slerp(r0, r1, s), seed, scratch=self._scratch,
+                                            iters=60, rest=blend)
+            self.ik_error_m = max(self.ik_error_m, err)
+            yield self._action()
+        self.q = q1.copy()
+        yield self._action()
+
     def grip(self, width: float, steps: int | None = None) -> Iterator[np.ndarray]:
         self.width = float(np.clip(width, 0.0, MAX_WIDTH))
         for _ in range(steps if steps is not None else self.cfg.settle_steps):
@@ -295,7 +327,7 @@ class Expert:
             low = grasp_p + back
             high = np.array([low[0], low[1], cfg.lift_z_m])
             q_high, _ = self.sim.solve_ik(high, rot, q_low, scratch=self._scratch, iters=150, rest=q_low)
-            yield from self.move_to_q(q_high)
+            yield from self.transit(q_high)
             yield from self.move_to_q(q_low, duration_s=1.0)
             yield from self.move(grasp_p, rot, duration_s=0.8)
         yield from self.idle(cfg.grasp_dwell_steps)
@@ -395,8 +427,8 @@ class Expert:
         else:
             q_goal = self.solve(goal, rot)
             q_high, _ = self.sim.solve_ik(high, rot, q_goal, scratch=self._scratch, iters=150, rest=q_goal)
-            yield from self.move_to_q(q_high, duration_s=max(1.0, float(np.linalg.norm(high - tcp)) / cfg.speed_m_s,
-                                                             float(np.max(np.abs(q_high - self.q))) / 1.2))
+            yield from self.transit(q_high, duration_s=max(1.0, float(np.linalg.norm(high - tcp)) / cfg.speed_m_s,
+                                                           float(np.max(np.abs(q_high - self.q))) / 1.2))
             yield from self.move_to_q(q_goal, duration_s=1.2)
         yield from self.idle(4)  # let the swing of the carry die out before letting go
         yield from self.grip(min(MAX_WIDTH, 2 * spec.radius_m + cfg.open_margin_m))

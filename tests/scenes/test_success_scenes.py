@@ -215,3 +215,31 @@ def test_every_segment_starts_at_home() -> None:
     for seg in segments:
         np.testing.assert_allclose(steps[seg.first_step].obs.qpos[:7], HOME_Q, atol=0.02)
         assert {r.segment for r in steps[seg.first_step:seg.first_step + seg.n_steps]} == {seg.index}
+
+
+def test_side_grasp_reaches_a_tall_container_without_touching_it() -> None:
+    """On its way from home to the side grasp the hand stays clear of the container: a joint-space
+    move between the two posture families swung the hand down to 16 cm over the table, through a
+    14.5 cm container beside the goal, and knocked it over before the grasp."""
+    from tactilecli.scenes.tasks import object_pool
+
+    tall = max((s for s in object_pool("pour", "seen") if s.content == "liquid"), key=lambda s: s.height_m)
+    assert tall.height_m > 0.14
+    env = make_env("pour", objects="seen", seed=0, render=False, audio=False)
+    env.reset(placements=[placed(tall, xy=(0.495, -0.095), yaw=0.0)])
+    start = env.sim.object_pose(0)[0].copy()
+    moved: list[float] = []
+    closed = False
+    step = env.step
+
+    def traced(action):
+        nonlocal closed
+        closed = closed or action[7] < 2 * tall.radius_m
+        if not closed:
+            moved.append(float(np.linalg.norm(env.sim.object_pose(0)[0] - start)))
+        return step(action)
+
+    env.step = traced  # type: ignore[method-assign]
+    run_expert(env)
+    assert max(moved) < 0.005, f"the container moved {100 * max(moved):.1f} cm before the grasp"
+    assert env.result().overall_success
