@@ -47,3 +47,32 @@ def test_nearby_placements_share_a_posture_family(content: str, grasp: str) -> N
     jump = np.abs(qs[:, None] - qs[None]).max(-1)
     bad = np.argwhere(near & (jump > 0.2))
     assert not len(bad), [(pts[a].tolist(), pts[b].tolist(), round(float(jump[a, b]), 3)) for a, b in bad[:5]]
+
+
+def test_transit_between_families_follows_the_line() -> None:
+    """Home (hand down) to the point high above a side grasp: every commanded posture puts the TCP
+    on the straight line between the two poses (the joint-space interpolation dipped 24 cm off
+    it), and the move ends exactly in the goal posture."""
+    from tactilecli.scenes.sim import HOME_Q
+
+    spec = pick("pour", "seen", content="liquid")
+    sim = SceneSim([(spec, np.array([0.495, -0.095, spec.height_m / 2 + 0.001]), 0.0)], furniture=("bin", "sink"))
+    expert = Expert(sim)
+    grasp_p, rot, q_low = expert.pregrasp(0, "side")
+    back = -rot[:, 2] * expert.cfg.approach_m
+    high = grasp_p + [back[0], back[1], 0.0]
+    high[2] = expert.cfg.lift_z_m
+    q_high, err = sim.solve_ik(high, rot, q_low, iters=150, rest=q_low)
+    assert err < 2e-3
+    p0, _ = expert._fk(np.asarray(HOME_Q))
+    p1, _ = expert._fk(q_high)
+    assert float(np.abs(q_high - np.asarray(HOME_Q)).max()) > 1.0  # a change of family
+    path = np.array([expert._fk(a[:7])[0] for a in expert.transit(q_high)])
+    seg = (p1 - p0) / np.linalg.norm(p1 - p0)
+    t = np.clip((path - p0) @ seg, 0.0, np.linalg.norm(p1 - p0))
+    off_line = np.linalg.norm(path - (p0 + t[:, None] * seg), axis=1)
+    assert off_line.max() < 0.005, off_line.max()
+    np.testing.assert_array_equal(expert.q, q_high)
+    naive = np.array([expert._fk(np.asarray(HOME_Q) + s * (q_high - np.asarray(HOME_Q)))[0][2] for s in np.linspace(0, 1, 21)])
+    assert naive.min() < 0.25  # what the plain joint-space move did
+    sim.close()
