@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -163,7 +164,11 @@ def test_relative_position_is_the_object_seen_from_the_hand() -> None:
     xyz = rng.uniform(-0.5, 0.5, (3, 3)).astype(np.float32)
     lo, hi = -np.ones(9, np.float32), np.ones(9, np.float32)
     norm = Normalizer(low={QPOS: lo[:8], TCP: lo, "object_xyz": lo[:3]}, high={QPOS: hi[:8], TCP: hi, "object_xyz": hi[:3]})
-    batch = make_batch({QPOS: qpos, TCP: tcp}, np.zeros((3, 4), np.float32), xyz, norm)
+    contexts = np.zeros((3, 4), np.float32)
+    contexts.flags.writeable = False  # as a rollout's context arrives (a view of stored anchors)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # torch warns on a tensor over a read-only array
+        batch = make_batch({QPOS: qpos, TCP: tcp}, contexts, xyz, norm)
     np.testing.assert_allclose(batch[OBJECT_REL].numpy(), (xyz - tcp[:, :3]) / 0.25, rtol=1e-6)
     torch.manual_seed(0)
     model = ContextACT(cfg.model).eval()

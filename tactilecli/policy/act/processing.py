@@ -54,7 +54,7 @@ def make_batch(raw: dict[str, np.ndarray], contexts: np.ndarray, xyz: np.ndarray
     batch = {
         QPOS: torch.from_numpy(norm.scale(QPOS, raw[QPOS])),
         OBJECT_XYZ: torch.from_numpy(norm.scale(OBJECT_XYZ, xyz)),
-        CONTEXT: torch.from_numpy(np.ascontiguousarray(contexts, np.float32)),
+        CONTEXT: torch.from_numpy(np.array(contexts, np.float32)),  # a copy: the context may be a read-only view
     }
     if EXT in raw:
         batch[EXT] = images_to_tensor(raw[EXT])
