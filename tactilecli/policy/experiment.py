@@ -12,7 +12,10 @@ text-vision-tactile    Text context, vision + tactile    text        yes
 oracle                 Oracle w/ GT text context         oracle      yes
 ====================== ================================= =========== =====
 
-(``onehot``, the CE-baseline context of table (a), runs too when ``ce_rep`` is given.)
+(``onehot``, the CE-baseline context of table (a), runs too when ``ce_rep`` is given.
+``oracle-vision``, the oracle context without the vibrotactile token, is not one of the paper's
+rows and runs only when ``variants`` names it: it separates the token's effect from the
+context's, since the paper's oracle row carries the token and its text rows do not.)
 
 ``run_policy_experiment(task, dataset, out, *, seeds, rep, ...)`` trains each configuration per
 seed under ``DIR/runs/<name>/seed<k>/`` (a finished run is reused, an interrupted one resumed),
@@ -38,7 +41,7 @@ from tactilecli.policy.train import train_policy
 from tactilecli.progress import ProgressFn
 from tactilecli.seeds import check_seeds
 
-__all__ = ["VARIANTS", "Variant", "run_policy_experiment"]
+__all__ = ["ORACLE_VISION", "VARIANTS", "Variant", "run_policy_experiment"]
 
 
 @dataclass(frozen=True)
@@ -59,6 +62,7 @@ VARIANTS: tuple[Variant, ...] = (
     Variant("oracle", "Oracle w/ GT text context", ContextKind.oracle, True),
 )
 ONEHOT = Variant("onehot", "Baseline w/ one-hot context", ContextKind.onehot, True)
+ORACLE_VISION = Variant("oracle-vision", "Oracle w/ GT text context, vision only", ContextKind.oracle, False)
 SPLITS = ("seen", "unseen")
 
 
@@ -117,7 +121,7 @@ def run_policy_experiment(
     seeds = check_seeds(seeds)
     chosen = list(VARIANTS) + ([ONEHOT] if ce_rep is not None else [])
     if variants is not None:
-        known = {v.name: v for v in chosen}
+        known = {v.name: v for v in (*chosen, ORACLE_VISION)}
         bad = [n for n in variants if n not in known]
         if bad:
             raise ConfigError(f"--variants {bad}: expected names among {', '.join(known)}")

@@ -219,6 +219,8 @@ def match_context(task: str, objects: str, context: str, vibro: bool | None = No
     ``vibro=False`` (no online vibrotactile input) selects the paper's "vision only" rows.
     """
     key = _CONTEXT_ALIASES.get(_norm(context))
+    if vibro is False and key == "oracle":
+        return None  # the paper's oracle row carries the vibrotactile token; it has none without
     if vibro is False and key in ("text", "tactile"):
         key = f"{key}-vision"
     for row in POLICY_RESULTS.get(task, ()):

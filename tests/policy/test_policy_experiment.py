@@ -7,6 +7,8 @@ import pytest
 
 from tactilecli.errors import ConfigError
 from tactilecli.policy import VARIANTS, run_policy_experiment
+from tactilecli.policy.experiment import ORACLE_VISION
+from tactilecli.report.paper_numbers import match_context
 from tests.policy.conftest import TINY
 from tests.policy.scene_double import DoubleEnv
 
@@ -16,6 +18,26 @@ def test_the_paper_configurations() -> None:
                                           "text-vision", "text-vision-tactile", "oracle"]
     assert [v.vibro for v in VARIANTS] == [True, True, False, True, False, True, True]
     assert {v.name: v.label for v in VARIANTS}["tactile-vision-tactile"] == "Tactile context, vision + tactile"
+    assert ORACLE_VISION not in VARIANTS  # not a paper row: run only when named
+
+
+def test_oracle_vision_is_the_oracle_without_the_token(tmp_path: Path, demoset: Path,
+                                                       monkeypatch: pytest.MonkeyPatch) -> None:
+    from tactilecli.policy import experiment
+
+    seen: list[dict] = []
+
+    def captured(dataset, run, **kw):
+        seen.append(kw)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(experiment, "train_policy", captured)
+    with pytest.raises(KeyboardInterrupt):
+        run_policy_experiment("pour", demoset, tmp_path / "exp", seeds=[0], variants=["oracle-vision"], obs="state")
+    (kw,) = seen
+    assert kw["context"].value == "oracle" and kw["rep"] is None
+    assert kw["overrides"]["model.use_vibro"] is False and kw["preset"] == "state"
+    assert match_context("pour", "seen", "oracle", vibro=False) is None  # no paper row beside it
 
 
 @pytest.mark.slow
