@@ -434,7 +434,7 @@ def policy(inputs: Inputs, out: Path) -> Section:
                 for v in exp.doc["variants"]:
                     s = v["summary"].get(objects)
                     if s:
-                        _policy_rows(table, f"{v.get('label') or v['name']} (experiment, {n} seeds)", task, objects,
+                        _policy_rows(table, f"{v.get('label') or v['name']} (experiment, {n} seed{'' if n == 1 else 's'})", task, objects,
                                      v["context"], v.get("vibro"), s["decision"], s["overall"])
             for run, d in [(r, d) for r, d in docs if d["task"] == task and d["objects"] == objects]:
                 vision = "" if d.get("vibro", True) else ", vision only"
