@@ -27,7 +27,8 @@ SIDE_SEEDS = (SIDE_Q, (0.0, 1.5, -0.94, -2.3, -2.2, 2.2, -1.14), (0.0, 0.5, 0.0,
 
 
 #: the most a transit step moves the IK seed towards the blended posture (rad): the seed stays
-#: next to the previous step's solution, so the path has no jump from one IK branch to another
+#: next to the previous step's solution, so the path keeps to one IK branch where it can (home to
+#: a side-grasp posture still switches branch once, a 0.75 rad step with the TCP on the line)
 TRANSIT_STEP_RAD = 0.1
 
 #: Side posture families by approach class (see Expert.rest_posture); the arm is the same in every scene.
@@ -245,9 +246,10 @@ class Expert:
     def transit(self, q1: np.ndarray, *, duration_s: float | None = None) -> Iterator[np.ndarray]:
         """A free move into posture ``q1`` (7,) along the straight line between the two TCP poses.
 
-        Each step solves IK for the line's pose (orientation slerped) from the posture blended
-        between the start and ``q1`` (seed and null-space target), so the hand stays on the line
-        and arrives in ``q1``'s family. A plain joint-space interpolation between postures of
+        Each step solves IK for the line's pose (orientation slerped) with the posture blended
+        between the start and ``q1`` as null-space target, seeded at most ``TRANSIT_STEP_RAD``
+        from the previous solution towards it, so the hand stays on the line and arrives in
+        ``q1``'s family. A plain joint-space interpolation between postures of
         different families swings the hand far off that line: from ``HOME_Q`` to a side-grasp
         posture at carry height (0.40 m) it dipped to 0.16 m, through a 14.5 cm container
         standing beside the goal."""
