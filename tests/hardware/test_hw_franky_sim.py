@@ -125,7 +125,10 @@ def test_stop_interrupts_a_motion(franky_sim) -> None:
         except DriverError:
             pass  # libfranka may report the preemption as an aborted motion
         assert time.monotonic() - t0 < 3.0  # a 0.05-speed move would take far longer
-        assert len(sink.joints) > 10
+        # published while it ran; franky-sim stamps states in its own 1 kHz time, which a starved
+        # machine advances far slower than the wall clock (7 states at 100 Hz in 0.4 s wall, once)
+        stamps = [t for t, _ in sink.joints]
+        assert len(stamps) >= 2 and stamps == sorted(set(stamps))
     finally:
         robot.close()
 

@@ -42,7 +42,10 @@ def test_a_motion_past_its_deadline_stops_the_arm_with_one_line(franky_sim, monk
                                               r"\(arm stopped\)"):
             robot.execute(proc, sink)
         assert time.monotonic() - t0 < 6.0  # a 0.05-speed move takes far longer
-        assert len(sink.joints) > 10
+        # published while it ran; franky-sim stamps states in its own 1 kHz time, which a starved
+        # machine advances far slower than the wall clock (7 states at 100 Hz in 0.4 s wall, once)
+        stamps = [t for t, _ in sink.joints]
+        assert len(stamps) >= 2 and stamps == sorted(set(stamps))
         time.sleep(1.0)  # the simulated arm comes to rest within about 0.6 s of the stop
         q = robot._q_now()
         time.sleep(0.5)
