@@ -7,7 +7,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from tactilecli.errors import ModelError
+from tactilecli.errors import ConfigError, ModelError
 from tactilecli.features.normalizer import Normalizer
 from tactilecli.policy.act.configuration import PolicyTrainConfig
 from tactilecli.policy.act.processing import augment_batch, images_to_tensor
@@ -73,6 +73,25 @@ def test_augmentation_is_reproducible_and_in_range() -> None:
     assert a["qpos"].abs().sum() > 0 and a["object_xyz"].abs().sum() > 0  # noise added
     dropped = (a["mel"] == 0).float().mean()
     assert 0 < dropped < 0.5  # stripes set to the mean (0), most of the window kept
+
+
+def test_mel_dropout_silences_whole_windows_only() -> None:
+    cfg = PolicyTrainConfig(mel_stripes=0, mel_dropout=0.5)
+    big = {**_batch(), "mel": torch.ones(400, 2, 64, 139), "qpos": torch.zeros(400, 8), "object_xyz": torch.zeros(400, 3)}
+    a = augment_batch(big, cfg, torch.Generator().manual_seed(3))
+    per_window = (a["mel"] == 0).flatten(1).float().mean(1)
+    assert set(per_window.unique().tolist()) == {0.0, 1.0}  # a window is kept or gone, never in part
+    assert 0.4 < float(per_window.mean()) < 0.6
+    b = augment_batch(big, cfg, torch.Generator().manual_seed(3))
+    assert torch.equal(a["mel"], b["mel"])
+    kept = augment_batch(big, PolicyTrainConfig(mel_stripes=0), torch.Generator().manual_seed(3))
+    assert torch.equal(kept["mel"], big["mel"])  # off by default: the paper's setting
+
+
+@pytest.mark.parametrize("value", [-0.1, 1.5])
+def test_mel_dropout_outside_0_1_is_a_config_error(value: float) -> None:
+    with pytest.raises(ConfigError, match=rf"train.mel_dropout={value}: expected 0 to 1"):
+        PolicyTrainConfig(mel_dropout=value)
 
 
 def test_augmentation_off_returns_the_batch() -> None:

@@ -249,6 +249,9 @@ class PolicyTrainConfig:
         position_noise_std: Gaussian noise on the [-1, 1] scaled object positions.
         mel_stripes: SpecAugment-style stripes dropped per axis (time and frequency).
         mel_stripe_width: the widest stripe, in bins or frames.
+        mel_dropout: probability of replacing a sample's whole log-mel window by the training mean
+            (0 once standardised), 0 to 1 (0: off, the paper's setting). A state policy leans on
+            the window's recent history, which its own rollouts change (docs/policy.md).
         augment: apply the augmentations above (training only).
     """
 
@@ -272,6 +275,7 @@ class PolicyTrainConfig:
     position_noise_std: float = 0.01
     mel_stripes: int = 2
     mel_stripe_width: int = 8
+    mel_dropout: float = 0.0
     augment: bool = True
 
     def __post_init__(self) -> None:
@@ -287,6 +291,8 @@ class PolicyTrainConfig:
             raise ConfigError(f"train.lr_schedule={self.lr_schedule!r}: expected 'cosine' or 'constant'")
         if not 0.0 <= self.lr_min_fraction <= 1.0:
             raise ConfigError(f"train.lr_min_fraction={self.lr_min_fraction}: expected 0 to 1")
+        if not 0.0 <= self.mel_dropout <= 1.0:
+            raise ConfigError(f"train.mel_dropout={self.mel_dropout}: expected 0 to 1")
         for name in ("color_jitter", "shift_px", "rotation_deg", "image_noise_std", "qpos_noise_std",
                      "position_noise_std", "mel_stripes", "mel_stripe_width"):
             if getattr(self, name) < 0:

@@ -3,7 +3,8 @@
 Appendix E: inputs and outputs are scaled to [-1, 1] (min/max of the training split), images
 to [0, 1]; the log-mel window is standardised with the training split's mean and std. Training
 augmentation: colour jitter, shifts of up to 4 px (rotations optional) and Gaussian noise on images; Gaussian noise on
-proprioception and object positions; stripe dropping (time and frequency) on the spectrogram.
+proprioception and object positions; stripe dropping (time and frequency) on the spectrogram, and
+(opt-in, ours) dropping a sample's whole window.
 Every random draw comes from an explicit ``torch.Generator`` so that a run is reproducible
 and a resumed run repeats the same draws.
 """
@@ -156,4 +157,7 @@ def augment_batch(batch: dict[str, torch.Tensor], cfg: PolicyTrainConfig, g: tor
             out[OBJECT_REL] = out[OBJECT_REL] + torch.randn(out[OBJECT_REL].shape, generator=g) * cfg.position_noise_std
     if MEL in out and cfg.mel_stripes > 0 and cfg.mel_stripe_width > 0:
         out[MEL] = _drop_stripes(out[MEL], cfg.mel_stripes, cfg.mel_stripe_width, g)
+    if MEL in out and cfg.mel_dropout > 0:
+        gone = torch.rand(out[MEL].shape[0], generator=g) < cfg.mel_dropout
+        out[MEL] = out[MEL].masked_fill(gone[:, None, None, None], 0.0)
     return out
