@@ -219,3 +219,33 @@ def test_position_follow_measures_the_policy_and_refuses_what_it_cannot(
     train_policy(demoset, nopos, context="no-position", rep=rep_run, obs="state", overrides=SMALL)
     with pytest.raises(ConfigError, match="gives the policy no object position to follow"):
         position_follow(nopos, demoset)
+
+
+def test_mel_reliance_measures_the_window_and_refuses_what_it_cannot(
+        state_run: Path, demoset: Path, tmp_path: Path) -> None:
+    from safetensors.torch import load_file, save_file
+
+    from tactilecli.policy.diagnostics import mel_reliance
+
+    run = tmp_path / "token"
+    small = {"model": {**SMALL["model"], "use_vibro": True, "vibro_widths": (4, 8), "vibro_dim": 16},
+             "train": SMALL["train"]}
+    train_policy(demoset, run, context="oracle", obs="state", overrides=small)
+    doc = mel_reliance(run, demoset, lags=(1, 4), rows=64)
+    assert doc["executed_steps"] == 4 and 0 < doc["rows"] <= 64
+    assert list(doc["errors"]) == ["own", "lag_1", "lag_4", "other_step", "mean_window"]
+    assert all(np.isfinite(v["joint_rad"]) and v["joint_rad"] > 0 for v in doc["errors"].values())
+    assert doc["errors"]["other_step"] != doc["errors"]["own"]  # the trained token reads the window
+    assert mel_reliance(run, demoset, lags=(1, 4), rows=64) == doc  # seeded
+    # a token that cannot see the window: every window gives the same error
+    weights = load_file(str(run / "model.safetensors"))
+    for name in weights:
+        if name.startswith("model.vibro_proj."):
+            weights[name] = torch.zeros_like(weights[name])
+    save_file(weights, str(run / "model.safetensors"))
+    deaf = mel_reliance(run, demoset, lags=(1, 4), rows=64)["errors"]
+    assert all(v == deaf["own"] for v in deaf.values()), deaf
+    with pytest.raises(ConfigError, match="no vibrotactile token"):
+        mel_reliance(state_run, demoset)
+    with pytest.raises(ConfigError, match="lags >= 1 step"):
+        mel_reliance(run, demoset, lags=(0,))
