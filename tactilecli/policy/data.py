@@ -167,13 +167,16 @@ class DemoSampler:
             owners.append(np.full(lens[i], i))
         self.steps = np.concatenate(steps) if steps else np.zeros(0, np.int64)
         self.owner = np.concatenate(owners) if owners else np.zeros(0, np.int64)
+        self._first = firsts
         self._end = firsts + lens  # exclusive end step per segment
 
     def __len__(self) -> int:
         return int(self.steps.shape[0])
 
-    def gather(self, rows: np.ndarray) -> dict[str, np.ndarray]:
-        """Raw arrays for sample rows (indices into ``self.steps``); sorted reads from the memmaps."""
+    def gather(self, rows: np.ndarray, mel_lag: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """Raw arrays for sample rows (indices into ``self.steps``); sorted reads from the memmaps.
+        ``mel_lag`` (per row, steps >= 0): take the log-mel window of that many steps earlier in
+        the row's segment (at most back to its first step)."""
         d = self.demos
         step = self.steps[rows]
         owner = self.owner[rows]
@@ -193,7 +196,11 @@ class DemoSampler:
         if self.images:
             out[EXT] = np.asarray(d.ext[s_sorted])[inv]
             out[WRIST] = np.asarray(d.wrist[s_sorted])[inv]
-        if self.mel:
+        if self.mel and mel_lag is not None:
+            heard = np.maximum(step - np.asarray(mel_lag, np.int64), self._first[owner])
+            o = np.argsort(heard)
+            out[MEL] = np.asarray(d.mel[heard[o]], np.float32)[np.argsort(o)]
+        elif self.mel:
             out[MEL] = np.asarray(d.mel[s_sorted], np.float32)[inv]
         if d.tcp is not None:
             out[TCP] = np.asarray(d.tcp[step], np.float32)

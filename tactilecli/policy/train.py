@@ -230,7 +230,10 @@ def train_policy(
                 group["lr"] = lr
             rows = order[step * tcfg.batch_size:(step + 1) * tcfg.batch_size]
             rows = rows[dist.rank * per_rank:(dist.rank + 1) * per_rank] if dist.enabled else rows
-            raw = train_s.gather(rows)
+            lag = None
+            if tcfg.augment and tcfg.mel_jitter_steps > 0 and cfg.model.use_vibro:
+                lag = rng.integers(0, tcfg.mel_jitter_steps + 1, len(rows))
+            raw = train_s.gather(rows, mel_lag=lag)
             ctx = np.stack([provider.training(demos.labels(s), rng) for s in raw[SEGMENT]])
             batch = augment_batch(make_batch(raw, ctx, xyz_all[raw[SEGMENT]], norm, torch.device("cpu")), tcfg, g)
             batch = {k: v.to(dist.device) for k, v in batch.items()}

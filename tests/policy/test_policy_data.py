@@ -26,6 +26,21 @@ def test_open_and_sample(demoset: Path) -> None:
     np.testing.assert_array_equal(raw["ext"][1], d.ext[0])
 
 
+def test_mel_lag_takes_an_earlier_window_of_the_same_segment(demoset: Path) -> None:
+    d = open_demos(demoset)
+    s = DemoSampler(d, np.array([1]), 16)  # segment 1 only: it does not start at step 0
+    first = int(d.segments["first_step"].iloc[1])
+    rows = np.array([5, 0, 2, 9])
+    raw = s.gather(rows, mel_lag=np.array([3, 4, 0, 100]))
+    assert not np.array_equal(d.mel[first + 2], d.mel[first + 5])  # neighbouring windows differ
+    heard = [first + 2, first, first + 2, first]  # 5-3; 0-4 and 9-100 stop at the segment's first step
+    np.testing.assert_array_equal(raw["mel"], np.asarray(d.mel[heard]))
+    plain = s.gather(rows)
+    np.testing.assert_array_equal(plain["mel"], np.asarray(d.mel[first + rows]))
+    np.testing.assert_array_equal(raw["action"], plain["action"])  # only the window moves
+    np.testing.assert_array_equal(raw["qpos"], plain["qpos"])
+
+
 def test_split_is_by_episode(demoset: Path) -> None:
     d = open_demos(demoset)
     train, val = split_segments(d, 0.2, seed=0)

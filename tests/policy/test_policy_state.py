@@ -249,3 +249,21 @@ def test_mel_reliance_measures_the_window_and_refuses_what_it_cannot(
         mel_reliance(state_run, demoset)
     with pytest.raises(ConfigError, match="lags >= 1 step"):
         mel_reliance(run, demoset, lags=(0,))
+
+
+def test_mel_jitter_moves_only_a_token_policy(demoset: Path, tmp_path: Path) -> None:
+    from safetensors.torch import load_file
+
+    token = {"model": {**SMALL["model"], "use_vibro": True, "vibro_widths": (4, 8), "vibro_dim": 16},
+             "train": {**SMALL["train"], "epochs": 1}}
+    plain = {"model": SMALL["model"], "train": {**SMALL["train"], "epochs": 1}}
+    runs = {}
+    for name, over, jitter in (("t0", token, 0), ("t4", token, 4), ("p0", plain, 0), ("p4", plain, 4)):
+        ov = {"model": over["model"], "train": {**over["train"], "mel_jitter_steps": jitter}}
+        train_policy(demoset, tmp_path / name, context="oracle", obs="state", overrides=ov)
+        runs[name] = load_file(str(tmp_path / name / "model.safetensors"))
+    assert json.loads((tmp_path / "t4" / "config.json").read_text())["policy"]["train"]["mel_jitter_steps"] == 4
+    assert any(not torch.equal(runs["t0"][k], runs["t4"][k]) for k in runs["t0"])  # other windows heard
+    assert all(torch.equal(runs["p0"][k], runs["p4"][k]) for k in runs["p0"])  # no token: nothing drawn
+    with pytest.raises(ConfigError, match="train.mel_jitter_steps=-1: expected >= 0"):
+        PolicyTrainConfig(mel_jitter_steps=-1)

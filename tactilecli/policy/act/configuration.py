@@ -252,6 +252,9 @@ class PolicyTrainConfig:
         mel_dropout: probability of replacing a sample's whole log-mel window by the training mean
             (0 once standardised), 0 to 1 (0: off, the paper's setting). A state policy leans on
             the window's recent history, which its own rollouts change (docs/policy.md).
+        mel_jitter_steps: give each training sample the log-mel window of up to this many steps
+            earlier in its segment (uniform, 0 included; 0: off, the paper's setting): a rollout's
+            timing differs from the demonstrator's, and the window should not serve as a clock.
         augment: apply the augmentations above (training only).
     """
 
@@ -276,6 +279,7 @@ class PolicyTrainConfig:
     mel_stripes: int = 2
     mel_stripe_width: int = 8
     mel_dropout: float = 0.0
+    mel_jitter_steps: int = 0
     augment: bool = True
 
     def __post_init__(self) -> None:
@@ -294,7 +298,7 @@ class PolicyTrainConfig:
         if not 0.0 <= self.mel_dropout <= 1.0:
             raise ConfigError(f"train.mel_dropout={self.mel_dropout}: expected 0 to 1")
         for name in ("color_jitter", "shift_px", "rotation_deg", "image_noise_std", "qpos_noise_std",
-                     "position_noise_std", "mel_stripes", "mel_stripe_width"):
+                     "position_noise_std", "mel_stripes", "mel_stripe_width", "mel_jitter_steps"):
             if getattr(self, name) < 0:
                 raise ConfigError(f"train.{name}={getattr(self, name)}: expected >= 0")
 
