@@ -407,6 +407,46 @@ def _policy_training(runs: list[Run]) -> Table | None:
     return table
 
 
+def _policy_all_tasks(exps: list) -> Table | None:
+    """Counts of each configuration summed over the tasks of the policy experiments (the paper's
+    aggregate, "154/167 seen"), with the paper's sum over the same tasks beside where it has the
+    row in every one of them."""
+    sums: dict[tuple[str, str], dict] = {}
+    for exp in exps:
+        task = str(exp.doc["task"])
+        for v in exp.doc["variants"]:
+            for objects, s in (v.get("summary") or {}).items():
+                key = (objects, str(v.get("label") or v["name"]))
+                row = sums.setdefault(key, {"context": v["context"], "vibro": v.get("vibro"), "tasks": [],
+                                            "counts": [0, 0, 0, 0]})
+                row["tasks"].append(task)
+                c = row["counts"]
+                c[0] += s["decision"]["success"]
+                c[1] += s["decision"]["total"]
+                c[2] += s["overall"]["success"]
+                c[3] += s["overall"]["total"]
+    if not any(len(set(r["tasks"])) > 1 for r in sums.values()):
+        return None  # one task: its own table says it all
+    table = Table("policy-all-tasks", "Policy results summed over tasks (the paper's aggregate)", _POLICY_HEAD)
+    for objects in sorted({k[0] for k in sums}, key=lambda o: (o != "seen", o)):
+        table.heading(f"{objects.capitalize()} objects")
+        for (obj, label), row in sums.items():
+            if obj != objects:
+                continue
+            tasks = sorted(set(row["tasks"]))
+            c = row["counts"]
+            table.add(f"{label} ({', '.join(tasks)})", fmt_count(c[0], c[1]), fmt_rate(c[0], c[1]),
+                      fmt_count(c[2], c[3]), fmt_rate(c[2], c[3]))
+            refs = [match_context(t, objects, row["context"], row["vibro"]) for t in tasks]
+            if refs and all(r is not None for r in refs):
+                ps = [sum(r.strategy[i] for r in refs if r is not None) for i in (0, 1)]
+                po = [sum(r.overall[i] for r in refs if r is not None) for i in (0, 1)]
+                name = paper_name(next(r for r in refs if r is not None).label)
+                table.add(f"{name[:-1]}, {', '.join(tasks)})", fmt_count(*ps), fmt_rate(*ps),
+                          fmt_count(*po), fmt_rate(*po), paper=True)
+    return table
+
+
 def policy(inputs: Inputs, out: Path) -> Section:
     docs = [(r, d) for r in inputs.all_runs() for d in r.rollouts]
     exps = [e for e in inputs.experiments if e.is_policy]
@@ -451,6 +491,9 @@ def policy(inputs: Inputs, out: Path) -> Section:
         episodes = _episode_table(task, [(r, d) for r, d in docs if d["task"] == task])
         if episodes is not None:
             sec.tables.append(episodes)
+    every = _policy_all_tasks(exps)
+    if every is not None:
+        sec.tables.append(every)
     return sec
 
 
@@ -487,6 +530,21 @@ def paper(inputs: Inputs, out: Path) -> Section:
                 objects = r.objects
             t.add(r.label, fmt_count(*r.strategy), fmt_rate(*r.strategy), fmt_count(*r.overall), fmt_rate(*r.overall), paper=True)
         sec.tables.append(t)
+    t = Table("paper-policy-all-tasks", f"policy-results-all summed over the tasks that have the row (paper, {_PAPER_WHERE})",
+              _POLICY_HEAD)
+    for objects in ("seen", "unseen"):
+        t.heading(f"{objects.capitalize()} objects")
+        labels: dict[str, list] = {}
+        for rows in POLICY_RESULTS.values():
+            for r in rows:
+                if r.objects == objects:
+                    labels.setdefault(r.label, []).append(r)
+        for label, same in labels.items():
+            st = [sum(r.strategy[i] for r in same) for i in (0, 1)]
+            ov = [sum(r.overall[i] for r in same) for i in (0, 1)]
+            t.add(f"{label} ({', '.join(r.task for r in same)})", fmt_count(*st), fmt_rate(*st), fmt_count(*ov),
+                  fmt_rate(*ov), paper=True)
+    sec.tables.append(t)
     return sec
 
 

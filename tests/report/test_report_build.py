@@ -161,3 +161,26 @@ def test_policy_experiment_counts_beside_the_paper(tmp_path: Path) -> None:
     assert "| *paper: text context, vision only (real robot)* | *41/45* | *0.91* | *40/45* | *0.89* |" in md
     assert "| *paper: text context, vision + tactile (real robot)* | *45/45* | *1.00* | *45/45* | *1.00* |" in md
     assert md.count("paper: ") == 3
+
+
+def test_policy_counts_summed_over_tasks_beside_the_papers_sum(tmp_path: Path) -> None:
+    from ._inputs_factory import write_policy_experiment
+
+    coffee = write_policy_experiment(tmp_path / "coffee", seeds=(0, 1))  # 30 episodes per row
+    pour = write_policy_experiment(tmp_path / "pour", task="pour", seeds=(0,))  # 15 per row
+    build_report_detailed([coffee, pour], tmp_path / "rep")
+    md = (tmp_path / "rep" / "tables" / "policy-all-tasks.md").read_text()
+    # text, vision only: 24/30 and 22/30 (coffee) + 12/15 and 10/15 (pour)
+    assert "| Text context, vision only (pour, rearrange-coffee) | 36/45 | 0.80 | 32/45 | 0.71 |" in md
+    # the paper's text vision-only rows: coffee 41/45 and 40/45, pour 19/20 and 16/20
+    assert ("| *paper: text context, vision only (real robot, pour, rearrange-coffee)* | *60/65* | *0.92* | *56/65* "
+            "| *0.86* |") in md
+    # no context: the paper has coffee 28/45, 25/45 and pour 10/20, 10/20
+    assert "| *paper: baseline w/o context (real robot, pour, rearrange-coffee)* | *38/65* |" in md
+    paper = (tmp_path / "rep" / "tables" / "paper-policy-all-tasks.md").read_text()
+    assert ("| *Text context, vision + tactile (rearrange, rearrange-coffee, pour, open-box)* | *163/167* | *0.98* "
+            "| *154/167* | *0.92* |") in paper
+    assert "| *Text context, vision + tactile (rearrange, pour)* | *59/64* | *0.92* | *43/64* | *0.67* |" in paper
+    one = build_report_detailed([coffee], tmp_path / "rep1")
+    assert one.sections == ["policy", "paper"]
+    assert not (tmp_path / "rep1" / "tables" / "policy-all-tasks.md").exists()  # one task: nothing to sum
