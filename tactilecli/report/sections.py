@@ -408,9 +408,9 @@ def _policy_training(runs: list[Run]) -> Table | None:
 
 
 def _policy_all_tasks(exps: list) -> Table | None:
-    """Counts of each configuration summed over the tasks of the policy experiments (the paper's
-    aggregate, "154/167 seen"), with the paper's sum over the same tasks beside where it has the
-    row in every one of them."""
+    """Counts of each configuration run on two or more tasks, summed over the tasks of the policy
+    experiments (the paper's aggregate, "154/167 seen"), with the paper's sum over the same tasks
+    beside where it has the row in every one of them."""
     sums: dict[tuple[str, str], dict] = {}
     for exp in exps:
         task = str(exp.doc["task"])
@@ -431,9 +431,9 @@ def _policy_all_tasks(exps: list) -> Table | None:
     for objects in sorted({k[0] for k in sums}, key=lambda o: (o != "seen", o)):
         table.heading(f"{objects.capitalize()} objects")
         for (obj, label), row in sums.items():
-            if obj != objects:
-                continue
             tasks = sorted(set(row["tasks"]))
+            if obj != objects or len(tasks) < 2:
+                continue  # a configuration of one task is in that task's table
             c = row["counts"]
             table.add(f"{label} ({', '.join(tasks)})", fmt_count(c[0], c[1]), fmt_rate(c[0], c[1]),
                       fmt_count(c[2], c[3]), fmt_rate(c[2], c[3]))

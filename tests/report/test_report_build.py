@@ -168,6 +168,9 @@ def test_policy_counts_summed_over_tasks_beside_the_papers_sum(tmp_path: Path) -
 
     coffee = write_policy_experiment(tmp_path / "coffee", seeds=(0, 1))  # 30 episodes per row
     pour = write_policy_experiment(tmp_path / "pour", task="pour", seeds=(0,))  # 15 per row
+    doc = json.loads((pour / "experiment.json").read_text())
+    doc["variants"] = [v for v in doc["variants"] if v["name"] != "text-vision-tactile"]
+    (pour / "experiment.json").write_text(json.dumps(doc))
     build_report_detailed([coffee, pour], tmp_path / "rep")
     md = (tmp_path / "rep" / "tables" / "policy-all-tasks.md").read_text()
     # text, vision only: 24/30 and 22/30 (coffee) + 12/15 and 10/15 (pour)
@@ -177,6 +180,7 @@ def test_policy_counts_summed_over_tasks_beside_the_papers_sum(tmp_path: Path) -
             "| *0.86* |") in md
     # no context: the paper has coffee 28/45, 25/45 and pour 10/20, 10/20
     assert "| *paper: baseline w/o context (real robot, pour, rearrange-coffee)* | *38/65* |" in md
+    assert "vision + tactile" not in md  # run on one task only: in that task's table, not summed
     paper = (tmp_path / "rep" / "tables" / "paper-policy-all-tasks.md").read_text()
     assert ("| *Text context, vision + tactile (rearrange, rearrange-coffee, pour, open-box)* | *163/167* | *0.98* "
             "| *154/167* | *0.92* |") in paper
