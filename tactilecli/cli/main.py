@@ -208,7 +208,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "probe",      # probe
     "report",     # report, demo
     "scenes",     # world demos, ingest-demos
-    "policy",     # train-policy, evaluate-policy, policy-experiment
+    "policy",     # train-policy, evaluate-policy, policy-experiment, diagnose-policy
     "hardware",   # devices
     "export",     # export lerobot, import lerobot (pyarrow/PyAV imported inside the commands)
 )

@@ -1,4 +1,5 @@
-"""``train-policy``, ``evaluate-policy`` and ``policy-experiment``: the context-aware ACT policy."""
+"""``train-policy``, ``evaluate-policy``, ``policy-experiment`` and ``diagnose-policy``: the context-aware
+ACT policy."""
 
 from __future__ import annotations
 
@@ -15,6 +16,11 @@ from tactilecli.policy.act.configuration import PRESETS, ContextKind
 from tactilecli.seeds import SEEDS_HELP, parse_seeds
 
 __all__ = ["register"]
+
+
+class Check(str, Enum):
+    follow = "follow"
+    mel = "mel"
 
 
 class ObjectSplit(str, Enum):
@@ -165,7 +171,53 @@ def policy_experiment_cmd(
         emit_json(doc)
 
 
+def _lags(text: str) -> list[int]:
+    try:
+        lags = [int(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        lags = []
+    if not lags or min(lags) < 1:
+        from tactilecli.errors import ConfigError
+
+        raise ConfigError(f"--lags {text!r}: expected comma-separated step counts >= 1, e.g. 1,3,8,15")
+    return lags
+
+
+@cli_command
+def diagnose_policy_cmd(
+    run: Annotated[Path, typer.Argument(help="Policy run (train-policy --out).")],
+    dataset: Annotated[Path, typer.Argument(help="Demonstration dataset the run trained on (tactilecli ingest-demos).")],
+    check: Annotated[Check, typer.Option("--check", help="follow: does a state policy follow a moved object; mel: how a token policy leans on its log-mel window and its timing.")],
+    axis: Annotated[str, typer.Option("--axis", help="follow: the axis the object moves along (x, y or z).")] = "y",
+    shift_m: Annotated[float, typer.Option("--shift-m", help="follow: how far the object moves each way (m).")] = 0.08,
+    segments: Annotated[int, typer.Option("--segments", min=1, help="follow: demonstration segments measured.")] = 8,
+    lags: Annotated[str, typer.Option("--lags", help="mel: window lags in steps, comma-separated.")] = "1,3,8,15",
+    rows: Annotated[int, typer.Option("--rows", min=1, help="mel: validation steps measured.")] = 1024,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the measurement as JSON on stdout.")] = False,
+) -> None:
+    """Open-loop checks of a trained policy on its demonstrations (seconds to minutes, no rollout)."""
+    from tactilecli.policy.diagnostics import mel_reliance, position_follow
+
+    if check is Check.follow:
+        doc = position_follow(run, dataset, shift_m=shift_m, axis=axis, segments=segments)
+        console.print(f"{run}: follow of the object moved +-{shift_m} m along {axis} "
+                      f"(1 re-aims at it, 0 ignores it), {len(doc['segments'])} segments", soft_wrap=True)
+        for k, v in doc["steps"].items():
+            mean = "-" if v["mean"] is None else f"{v['mean']:.3f}"
+            console.print(f"  step {k:>4}: mean {mean} over {len(v['gains'])} segments", soft_wrap=True)
+    else:
+        doc = mel_reliance(run, dataset, lags=_lags(lags), rows=rows)
+        console.print(f"{run}: open-loop error of the {doc['executed_steps']} executed steps, "
+                      f"{doc['rows']} validation steps, per log-mel window heard", soft_wrap=True)
+        for mode, e in doc["errors"].items():
+            console.print(f"  {mode:<12} joints {e['joint_rad']:.4f} rad  gripper {e['gripper_mm']:.2f} mm",
+                          soft_wrap=True)
+    if json_out:
+        emit_json(doc)
+
+
 def register(app: typer.Typer, groups: dict[str, typer.Typer]) -> None:
     app.command("train-policy")(train_policy_cmd)
     app.command("evaluate-policy")(evaluate_policy_cmd)
     app.command("policy-experiment")(policy_experiment_cmd)
+    app.command("diagnose-policy")(diagnose_policy_cmd)

@@ -267,3 +267,36 @@ def test_mel_jitter_moves_only_a_token_policy(demoset: Path, tmp_path: Path) -> 
     assert all(torch.equal(runs["p0"][k], runs["p4"][k]) for k in runs["p0"])  # no token: nothing drawn
     with pytest.raises(ConfigError, match="train.mel_jitter_steps=-1: expected >= 0"):
         PolicyTrainConfig(mel_jitter_steps=-1)
+
+
+def test_diagnose_policy_cli_prints_both_checks_and_refuses_bad_input(
+        state_run: Path, demoset: Path, tmp_path: Path) -> None:
+    from tactilecli.policy.diagnostics import mel_reliance, position_follow
+
+    token = tmp_path / "token"
+    small = {"model": {**SMALL["model"], "use_vibro": True, "vibro_widths": (4, 8), "vibro_dim": 16},
+             "train": {**SMALL["train"], "epochs": 1}}
+    train_policy(demoset, token, context="oracle", obs="state", overrides=small)
+
+    def cli(*args: str) -> subprocess.CompletedProcess[str]:
+        return subprocess.run([sys.executable, "-m", "tactilecli.cli.main", "diagnose-policy", *args],
+                              capture_output=True, text=True, timeout=600)
+
+    res = cli(str(token), str(demoset), "--check", "mel", "--lags", "1,4", "--rows", "32", "--json")
+    assert res.returncode == 0, res.stderr
+    assert json.loads(res.stdout) == mel_reliance(token, demoset, lags=(1, 4), rows=32)
+    assert "lag_4" in res.stderr and "joints" in res.stderr
+    res = cli(str(state_run), str(demoset), "--check", "follow", "--segments", "2", "--json")
+    assert res.returncode == 0, res.stderr
+    assert json.loads(res.stdout) == position_follow(state_run, demoset, segments=2)
+    assert "step   10: mean" in res.stderr
+    for args, expected in (
+            ((str(state_run), str(demoset), "--check", "mel"), "no vibrotactile token"),
+            ((str(token), str(demoset), "--check", "mel", "--lags", "0,2"), "--lags '0,2': expected comma-separated"),
+            ((str(token), str(demoset), "--check", "mel", "--lags", "a"), "--lags 'a': expected comma-separated"),
+            ((str(state_run), str(demoset), "--check", "follow", "--axis", "w"), "expected one of x, y, z"),
+            ((str(tmp_path / "missing"), str(demoset), "--check", "follow"), "missing")):
+        bad = cli(*args)
+        out = bad.stdout + bad.stderr
+        assert bad.returncode == 1 and expected in out, out
+        assert "Traceback" not in out and len(out.strip().splitlines()) == 1, out
