@@ -18,7 +18,8 @@ decoder layers), a batch-32 training step of about 4.0 s fp32 and 2.1 s bf16, 51
 
 Prints one JSON document (``--out FILE`` also writes it). ``--quick`` uses fewer repetitions (for
 a smoke run); ``--chunk-only`` times only the chunk inference of ``state`` beside ``cpu`` and
-``default`` (seconds).
+``default`` (seconds), and the ``state`` chunk of a model left in train mode (``predict_chunk``
+then switches it to eval and back on every call: the cost the runner paid before).
 """
 
 from __future__ import annotations
@@ -60,8 +61,9 @@ def _batch(cfg, b: int, *, train: bool) -> dict[str, torch.Tensor]:
         "context": torch.randn(b, cfg.context_dim, generator=g),
         "tcp": torch.rand(b, cfg.tcp_dim, generator=g) * 2 - 1,
     }
-    if cfg.obs == "state":  # no cameras
+    if cfg.obs == "state":  # no cameras; the object seen from the hand (model.relative_position)
         del out["ext"], out["wrist"]
+        out["object_rel"] = torch.rand(b, 3, generator=g) * 2 - 1
     if train:
         out["action"] = torch.rand(b, cfg.chunk_size, 8, generator=g) * 2 - 1
         out["action_is_pad"] = torch.zeros(b, cfg.chunk_size, dtype=torch.bool)
@@ -72,10 +74,14 @@ def _params(model: torch.nn.Module) -> int:
     return sum(p.numel() for p in model.parameters())
 
 
-def bench_inference(preset: str, reps: int, *, image: int, context_dim: int = 384, **model_kw) -> dict:
+def bench_inference(preset: str, reps: int, *, image: int, context_dim: int = 384, switching: bool = False,
+                    **model_kw) -> dict:
+    """``switching``: the model is left in train mode, so that every ``predict_chunk`` switches it
+    to eval and back (walking every submodule twice), as every call did before the runner's model
+    stayed in eval mode."""
     data = {"context_dim": context_dim, "image_size": (image, image), **model_kw}
     cfg = preset_config(preset, context="text", data=data).model
-    model = ContextACT(cfg).eval()
+    model = ContextACT(cfg).train() if switching else ContextACT(cfg).eval()
     batch = _batch(cfg, 1, train=False)
     for _ in range(3):
         model.predict_chunk(batch)
@@ -207,6 +213,7 @@ def _chunk_only(reps: int) -> dict:
                     "loadavg_start": list(os.getloadavg()), "torch": torch.__version__},
         "inference": {
             "state": bench_inference("state", reps, image=96),
+            "state_switching_modes": bench_inference("state", reps, image=96, switching=True),
             "state_vibro": bench_inference("state", max(10, reps // 4), image=96, use_vibro=True),
             "cpu": bench_inference("cpu", max(10, reps // 4), image=96),
             "default": bench_inference("default", max(10, reps // 4), image=96),
@@ -217,6 +224,8 @@ def _chunk_only(reps: int) -> dict:
     doc["comparison"] = {
         "chunk_ms_state": {"wall_min": st["wall_ms_min"], "wall_median": st["wall_ms_median"],
                            "cpu_median": st["cpu_ms_median"], "goal": 5},
+        "speedup_vs_switching_modes_cpu_median": round(
+            doc["inference"]["state_switching_modes"]["cpu_ms_median"] / max(st["cpu_ms_median"], 1e-6), 2),
         "speedup_vs_cpu_preset_cpu_median": round(doc["inference"]["cpu"]["cpu_ms_median"] / max(st["cpu_ms_median"], 1e-6), 1),
         "speedup_vs_default_cpu_median": round(doc["inference"]["default"]["cpu_ms_median"] / max(st["cpu_ms_median"], 1e-6), 1),
     }

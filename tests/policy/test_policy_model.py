@@ -44,6 +44,20 @@ def test_shapes_for_every_input_combination(context_dim: int, use_position: bool
     assert model.n_tokens == 3 + cfg.n_object_tokens + cfg.n_wrist_tokens + int(use_vibro)
 
 
+def test_predict_chunk_is_the_eval_prediction_and_keeps_the_mode() -> None:
+    cfg = ACTConfig(**{**SMALL, "dropout": 0.5}, context_dim=12)
+    model = ContextACT(cfg)
+    batch = _batch(cfg)
+    assert model.training
+    from_train = model.predict_chunk(batch)
+    assert model.training and all(m.training for m in model.modules())  # switched back
+    model.eval()
+    from_eval = model.predict_chunk(batch)
+    assert not any(m.training for m in model.modules())
+    assert torch.equal(from_train, from_eval)  # dropout off and BatchNorm on its running stats in both
+    assert torch.equal(from_eval, model.predict_chunk(batch))
+
+
 def test_no_context_and_no_position_is_refused() -> None:
     with pytest.raises(ConfigError, match="no object to act on"):
         ContextACT(ACTConfig(**SMALL, context_dim=0, use_position=False))

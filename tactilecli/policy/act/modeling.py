@@ -260,12 +260,16 @@ class ContextACT(nn.Module):
 
     @torch.inference_mode()  # cheaper than no_grad per op: what a 3 ms chunk needs
     def predict_chunk(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
-        """(B, C, action_dim) scaled actions with z = 0 (the prior mean)."""
-        was = self.training
+        """(B, C, action_dim) scaled actions with z = 0 (the prior mean), in eval mode.
+
+        A model already in eval mode (the runner's) is not switched: ``eval()`` and ``train()``
+        walk every submodule, which cost about as much as the whole state-preset chunk."""
+        z = torch.zeros(batch[QPOS].shape[0], self.config.latent_dim, dtype=batch[QPOS].dtype,
+                        device=batch[QPOS].device)
+        if not self.training:
+            return self.decode_actions(batch, z)
         self.eval()
         try:
-            z = torch.zeros(batch[QPOS].shape[0], self.config.latent_dim, dtype=batch[QPOS].dtype,
-                            device=batch[QPOS].device)
             return self.decode_actions(batch, z)
         finally:
-            self.train(was)
+            self.train()
