@@ -205,6 +205,34 @@ def main() -> None:
     _emit(doc, a.out)
 
 
+def bench_tcp(reps: int) -> dict:
+    """The runner's forward kinematics of one state (ms): ours (one MjData per thread) beside a
+    fresh MjData per call (what it did before)."""
+    import mujoco
+    import numpy as np
+
+    from tactilecli.scenes import kinematics
+
+    q = np.zeros((1, 8))
+
+    def fresh() -> None:
+        model, adr, site = kinematics._arm()
+        data = mujoco.MjData(model)
+        data.qpos[adr] = q[0, :7]
+        mujoco.mj_kinematics(model, data)
+
+    out = {}
+    for name, fn in (("ours", lambda: kinematics.tcp_features(q)), ("fresh_mjdata", fresh)):
+        fn()
+        times = []
+        for _ in range(reps):
+            t0 = time.perf_counter()
+            fn()
+            times.append((time.perf_counter() - t0) * 1000)
+        out[name] = {"wall_ms_median": round(statistics.median(times), 3), "wall_ms_min": round(min(times), 3)}
+    return out
+
+
 def _chunk_only(reps: int) -> dict:
     """Chunk inference of the ``state`` preset (ours) beside the vision presets, one run."""
     doc = {
@@ -219,6 +247,7 @@ def _chunk_only(reps: int) -> dict:
             "default": bench_inference("default", max(10, reps // 4), image=96),
         },
     }
+    doc["tcp_features"] = bench_tcp(reps)
     doc["machine"]["loadavg_end"] = list(os.getloadavg())
     st = doc["inference"]["state"]
     doc["comparison"] = {

@@ -9,6 +9,7 @@ site), built once per process without furniture or objects.
 from __future__ import annotations
 
 import functools
+import threading
 
 import mujoco
 import numpy as np
@@ -30,6 +31,16 @@ def _arm() -> tuple[mujoco.MjModel, np.ndarray, int]:
     return model, adr, mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "tcp")
 
 
+_local = threading.local()  # one MjData per thread: making one costs more than the kinematics
+
+
+def _data(model: mujoco.MjModel) -> mujoco.MjData:
+    data = getattr(_local, "data", None)
+    if data is None:
+        data = _local.data = mujoco.MjData(model)
+    return data
+
+
 def tcp_features(qpos: np.ndarray) -> np.ndarray:
     """float32 (N, 9) TCP position + rotation columns x, y for joint rows ``qpos`` (N, >= 7) rad."""
     q = np.asarray(qpos, dtype=np.float64)
@@ -38,7 +49,7 @@ def tcp_features(qpos: np.ndarray) -> np.ndarray:
     if q.ndim != 2 or q.shape[1] < 7:
         raise ConfigError(f"joint positions of shape {q.shape}: expected (N, 7) or (N, 8) (joints, gripper)")
     model, adr, site = _arm()
-    data = mujoco.MjData(model)
+    data = _data(model)
     out = np.empty((q.shape[0], TCP_FEATURES), np.float32)
     for k in range(q.shape[0]):
         data.qpos[adr] = q[k, :7]

@@ -39,6 +39,16 @@ def test_tcp_features_are_the_scene_tcp_pose() -> None:
     np.testing.assert_allclose(f[0, :3], pos, atol=1e-5)
     np.testing.assert_allclose(f[0, 3:6], rot[:, 0], atol=1e-5)
     np.testing.assert_allclose(f[0, 6:9], rot[:, 1], atol=1e-5)
+    # the per-thread MjData keeps no state between calls: rows in any order, on any thread
+    rows = np.stack([np.asarray(HOME_Q), q, np.asarray(HOME_Q) - 0.2])
+    both = tcp_features(rows)
+    np.testing.assert_array_equal(both[1], f[0])
+    np.testing.assert_array_equal(np.concatenate([tcp_features(r) for r in rows[::-1]])[::-1], both)
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(2) as pool:
+        for got in pool.map(tcp_features, [rows] * 4):
+            np.testing.assert_array_equal(got, both)
     with pytest.raises(ConfigError, match="expected \\(N, 7\\)"):
         tcp_features(np.zeros((2, 3)))
 
