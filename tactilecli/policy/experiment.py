@@ -19,7 +19,8 @@ context's, since the paper's oracle row carries the token and its text rows do n
 
 ``run_policy_experiment(task, dataset, out, *, seeds, rep, ...)`` trains each configuration per
 seed under ``DIR/runs/<name>/seed<k>/`` (a finished run is reused, an interrupted one resumed),
-evaluates it on seen and unseen objects and writes ``DIR/experiment.json`` and ``DIR/table.md``
+evaluates it on seen and unseen objects and writes ``DIR/experiment.json`` (with the ``overrides``
+every run trained with, ``--set`` included) and ``DIR/table.md``
 (counts summed over seeds, in the layout of the paper's table ``policy-results-all``) after
 every configuration, so that a stopped experiment keeps the rows it finished.
 """
@@ -34,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from tactilecli.errors import ConfigError
-from tactilecli.jsonio import read_json, write_json
+from tactilecli.jsonio import read_json, to_jsonable, write_json
 from tactilecli.policy.act.configuration import ContextKind, resolve_obs
 from tactilecli.policy.rollout import count_block, evaluate_policy
 from tactilecli.policy.train import train_policy
@@ -156,7 +157,7 @@ def run_policy_experiment(
                         "per_seed": per_seed, "summary": summary})
         # the documents so far after every configuration: a stopped experiment keeps its table
         doc = {"kind": "policy-experiment", "task": task, "seeds": list(seeds), "preset": preset,
-               "obs": overrides.get("model.obs", "vision"),
+               "obs": overrides.get("model.obs", "vision"), "overrides": to_jsonable(overrides),
                "episodes": episodes, "variants": results}
         write_json(root / "experiment.json", doc)
         (root / "table.md").write_text(_table(task, results))

@@ -54,6 +54,9 @@ def test_experiment_layout_and_reuse(tmp_path: Path, demoset: Path, rep_run: Pat
                                 variants=["none", "oracle"], env_factory=factory)
     assert json.loads((out / "experiment.json").read_text()) == json.loads(json.dumps(doc))
     assert [v["name"] for v in doc["variants"]] == ["none", "oracle"]
+    # what every run trained with, as --set keys
+    assert doc["overrides"] == {f"{sec}.{k}": v for sec, fields in json.loads(json.dumps(TINY)).items()
+                                for k, v in fields.items()}
     for v in doc["variants"]:
         assert set(v["per_seed"]) == {"0", "1"}
         for split in ("seen", "unseen"):
