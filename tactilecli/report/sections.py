@@ -6,6 +6,7 @@ page. Figures go to ``DIR/figures/``, tables to ``DIR/tables/`` (Markdown and CS
 
 from __future__ import annotations
 
+import json
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -407,6 +408,29 @@ def _policy_training(runs: list[Run]) -> Table | None:
     return table
 
 
+def _settings(doc: dict) -> str:
+    """The ``--set`` values an experiment trained with that differ from its preset's (``;
+    train.mel_dropout=0.5``), so that two experiments of one configuration but other settings get
+    two rows and are not summed together; "" where none differ or the document predates
+    ``overrides``."""
+    from dataclasses import fields
+
+    from tactilecli.policy.act.configuration import PRESETS, ACTConfig, PolicyTrainConfig
+
+    preset = PRESETS.get(str(doc.get("preset")), {})
+    defaults = {"model": {f.name: f.default for f in fields(ACTConfig)},
+                "train": {f.name: f.default for f in fields(PolicyTrainConfig)}}
+    out = []
+    for key, value in sorted((doc.get("overrides") or {}).items()):
+        section, _, name = str(key).partition(".")
+        if key in ("model.obs", "model.use_vibro") or section not in defaults:
+            continue  # the observation is the experiment's, the token each configuration's
+        base = preset.get(section, {}).get(name, defaults[section].get(name))
+        if json.dumps(value) != json.dumps(list(base) if isinstance(base, tuple) else base):
+            out.append(f"{key}={json.dumps(value)}")
+    return f"; {', '.join(out)}" if out else ""
+
+
 def _policy_all_tasks(exps: list) -> Table | None:
     """Counts of each configuration run on two or more tasks, summed over the tasks of the policy
     experiments (the paper's aggregate, "154/167 seen"), with the paper's sum over the same tasks
@@ -416,7 +440,7 @@ def _policy_all_tasks(exps: list) -> Table | None:
         task = str(exp.doc["task"])
         for v in exp.doc["variants"]:
             for objects, s in (v.get("summary") or {}).items():
-                key = (objects, str(v.get("label") or v["name"]))
+                key = (objects, str(v.get("label") or v["name"]) + _settings(exp.doc))
                 row = sums.setdefault(key, {"context": v["context"], "vibro": v.get("vibro"), "tasks": [],
                                             "counts": [0, 0, 0, 0]})
                 row["tasks"].append(task)
@@ -435,7 +459,9 @@ def _policy_all_tasks(exps: list) -> Table | None:
             if obj != objects or len(tasks) < 2:
                 continue  # a configuration of one task is in that task's table
             c = row["counts"]
-            table.add(f"{label} ({', '.join(tasks)})", fmt_count(c[0], c[1]), fmt_rate(c[0], c[1]),
+            name, _, settings = label.partition("; ")
+            where = ", ".join(tasks) + (f"; {settings}" if settings else "")
+            table.add(f"{name} ({where})", fmt_count(c[0], c[1]), fmt_rate(c[0], c[1]),
                       fmt_count(c[2], c[3]), fmt_rate(c[2], c[3]))
             refs = [match_context(t, objects, row["context"], row["vibro"]) for t in tasks]
             if refs and all(r is not None for r in refs):
@@ -474,7 +500,8 @@ def policy(inputs: Inputs, out: Path) -> Section:
                 for v in exp.doc["variants"]:
                     s = v["summary"].get(objects)
                     if s:
-                        _policy_rows(table, f"{v.get('label') or v['name']} (experiment, {n} seed{'' if n == 1 else 's'})", task, objects,
+                        _policy_rows(table, f"{v.get('label') or v['name']} (experiment, {n} seed{'' if n == 1 else 's'}"
+                                            f"{_settings(exp.doc)})", task, objects,
                                      v["context"], v.get("vibro"), s["decision"], s["overall"])
             for run, d in [(r, d) for r, d in docs if d["task"] == task and d["objects"] == objects]:
                 vision = "" if d.get("vibro", True) else ", vision only"
