@@ -20,7 +20,8 @@ context's, since the paper's oracle row carries the token and its text rows do n
 ``run_policy_experiment(task, dataset, out, *, seeds, rep, ...)`` trains each configuration per
 seed under ``DIR/runs/<name>/seed<k>/`` (a finished run is reused, an interrupted one resumed),
 evaluates it on seen and unseen objects and writes ``DIR/experiment.json`` (with the ``overrides``
-every run trained with, ``--set`` included) and ``DIR/table.md``
+every run trained with, ``--set`` included, and the ``settings`` among them that differ from the
+preset's) and ``DIR/table.md``
 (counts summed over seeds, in the layout of the paper's table ``policy-results-all``) after
 every configuration, so that a stopped experiment keeps the rows it finished.
 """
@@ -42,7 +43,7 @@ from tactilecli.policy.train import train_policy
 from tactilecli.progress import ProgressFn
 from tactilecli.seeds import check_seeds
 
-__all__ = ["ORACLE_VISION", "VARIANTS", "Variant", "run_policy_experiment"]
+__all__ = ["ORACLE_VISION", "VARIANTS", "Variant", "non_preset_settings", "run_policy_experiment"]
 
 
 @dataclass(frozen=True)
@@ -95,6 +96,31 @@ def _table(task: str, variants: list[dict[str, Any]]) -> str:
             lines.append(f"| {v['label']} | {d['success']}/{d['total']} | {fmt(d)} | "
                          f"{o['success']}/{o['total']} | {fmt(o)} |")
     return "\n".join(lines) + "\n"
+
+
+def non_preset_settings(preset: str, overrides: dict[str, Any]) -> dict[str, Any]:
+    """The ``section.field`` overrides whose value differs from the preset's (or the field's
+    default), leaving out the observation (the experiment's) and the token (each configuration's):
+    what tells this experiment's runs from the preset's. The report names them in its rows."""
+    from dataclasses import MISSING, fields
+
+    from tactilecli.policy.act.configuration import PRESETS, ACTConfig, PolicyTrainConfig
+
+    def default_of(f: Any) -> Any:
+        return f.default_factory() if f.default is MISSING and f.default_factory is not MISSING else f.default
+
+    base = PRESETS.get(preset, {})
+    defaults = {"model": {f.name: default_of(f) for f in fields(ACTConfig)},
+                "train": {f.name: default_of(f) for f in fields(PolicyTrainConfig)}}
+    out: dict[str, Any] = {}
+    for key, value in sorted(to_jsonable(overrides).items()):
+        section, _, name = str(key).partition(".")
+        if key in ("model.obs", "model.use_vibro") or section not in defaults:
+            continue
+        ref = to_jsonable(base.get(section, {}).get(name, defaults[section].get(name)))
+        if value != ref:
+            out[key] = value
+    return out
 
 
 def run_policy_experiment(
@@ -158,6 +184,7 @@ def run_policy_experiment(
         # the documents so far after every configuration: a stopped experiment keeps its table
         doc = {"kind": "policy-experiment", "task": task, "seeds": list(seeds), "preset": preset,
                "obs": overrides.get("model.obs", "vision"), "overrides": to_jsonable(overrides),
+               "settings": non_preset_settings(preset, overrides),
                "episodes": episodes, "variants": results}
         write_json(root / "experiment.json", doc)
         (root / "table.md").write_text(_table(task, results))

@@ -409,25 +409,11 @@ def _policy_training(runs: list[Run]) -> Table | None:
 
 
 def _settings(doc: dict) -> str:
-    """The ``--set`` values an experiment trained with that differ from its preset's (``;
-    train.mel_dropout=0.5``), so that two experiments of one configuration but other settings get
-    two rows and are not summed together; "" where none differ or the document predates
-    ``overrides``."""
-    from dataclasses import fields
-
-    from tactilecli.policy.act.configuration import PRESETS, ACTConfig, PolicyTrainConfig
-
-    preset = PRESETS.get(str(doc.get("preset")), {})
-    defaults = {"model": {f.name: f.default for f in fields(ACTConfig)},
-                "train": {f.name: f.default for f in fields(PolicyTrainConfig)}}
-    out = []
-    for key, value in sorted((doc.get("overrides") or {}).items()):
-        section, _, name = str(key).partition(".")
-        if key in ("model.obs", "model.use_vibro") or section not in defaults:
-            continue  # the observation is the experiment's, the token each configuration's
-        base = preset.get(section, {}).get(name, defaults[section].get(name))
-        if json.dumps(value) != json.dumps(list(base) if isinstance(base, tuple) else base):
-            out.append(f"{key}={json.dumps(value)}")
+    """The experiment's ``settings`` (the ``--set`` values that differ from its preset's, written
+    by policy-experiment) as ``; train.mel_dropout=0.5``, so that two experiments of one
+    configuration but other settings get two rows and are not summed together; "" where none
+    differ or the document predates them."""
+    out = [f"{k}={json.dumps(v)}" for k, v in sorted((doc.get("settings") or {}).items())]
     return f"; {', '.join(out)}" if out else ""
 
 

@@ -7,7 +7,7 @@ import pytest
 
 from tactilecli.errors import ConfigError
 from tactilecli.policy import VARIANTS, run_policy_experiment
-from tactilecli.policy.experiment import ORACLE_VISION
+from tactilecli.policy.experiment import ORACLE_VISION, non_preset_settings
 from tactilecli.report.paper_numbers import match_context
 from tests.policy.conftest import TINY
 from tests.policy.scene_double import DoubleEnv
@@ -57,6 +57,7 @@ def test_experiment_layout_and_reuse(tmp_path: Path, demoset: Path, rep_run: Pat
     # what every run trained with, as --set keys
     assert doc["overrides"] == {f"{sec}.{k}": v for sec, fields in json.loads(json.dumps(TINY)).items()
                                 for k, v in fields.items()}
+    assert doc["settings"] == non_preset_settings("cpu", doc["overrides"]) and doc["settings"]
     for v in doc["variants"]:
         assert set(v["per_seed"]) == {"0", "1"}
         for split in ("seen", "unseen"):
@@ -103,3 +104,11 @@ def test_experiment_errors(tmp_path: Path, demoset: Path) -> None:
         run_policy_experiment("rearrange", demoset, tmp_path, seeds=[])
     with pytest.raises(ConfigError, match=r"--variants \['onehot'\]"):
         run_policy_experiment("rearrange", demoset, tmp_path, seeds=[0], variants=["onehot"])  # needs ce_rep
+
+
+def test_non_preset_settings_keep_what_differs_from_the_preset() -> None:
+    over = {"model.dim": 128, "model.vibro_widths": [8, 16, 32, 64], "train.qpos_noise_std": 0.3,
+            "train.mel_dropout": 0.5, "train.epochs": 20, "model.obs": "state", "model.use_vibro": True}
+    assert non_preset_settings("state", over) == {"train.epochs": 20, "train.mel_dropout": 0.5}
+    assert non_preset_settings("state", {}) == {}
+    assert non_preset_settings("cpu", {"train.qpos_noise_std": 0.3}) == {"train.qpos_noise_std": 0.3}

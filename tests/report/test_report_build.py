@@ -188,8 +188,7 @@ def test_policy_counts_summed_over_tasks_beside_the_papers_sum(tmp_path: Path) -
     # the same configurations trained with another setting: their own rows, never summed with the others
     tuned = write_policy_experiment(tmp_path / "tuned", seeds=(0,))
     doc = json.loads((tuned / "experiment.json").read_text())
-    doc["overrides"] = {"train.mel_dropout": 0.5, "model.dim": 128, "model.use_vibro": True,  # cpu's dim: not shown
-                        "train.lr": 0.001}
+    doc["settings"] = {"train.mel_dropout": 0.5, "train.lr": 0.001}  # as policy-experiment writes them
     (tuned / "experiment.json").write_text(json.dumps(doc))
     build_report_detailed([coffee, pour, tuned], tmp_path / "rep2")
     md = (tmp_path / "rep2" / "tables" / "policy-all-tasks.md").read_text()
@@ -199,7 +198,6 @@ def test_policy_counts_summed_over_tasks_beside_the_papers_sum(tmp_path: Path) -
     assert ("| Text context, vision only (experiment, 1 seed; train.lr=0.001, train.mel_dropout=0.5) |"
             in coffee_md)
     assert "| Text context, vision only (experiment, 2 seeds) |" in coffee_md
-    assert "model.dim" not in coffee_md and "use_vibro" not in coffee_md
     one = build_report_detailed([coffee], tmp_path / "rep1")
     assert one.sections == ["policy", "paper"]
     assert not (tmp_path / "rep1" / "tables" / "policy-all-tasks.md").exists()  # one task: nothing to sum
