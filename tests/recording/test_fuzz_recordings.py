@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import os
 import tempfile
-from datetime import timedelta
 from pathlib import Path
 
 import numpy as np
@@ -76,9 +75,11 @@ def _suffix(name: str) -> str:
     return ".bag" if name == "bag" else ".mcap"
 
 
+# No per-example deadline (the suite's profile, tests/conftest.py): a deadline is a timed
+# assertion, and one example of a loaded CI machine took 7.5 s against 5.
 FUZZ = settings(
     max_examples=600,
-    deadline=timedelta(seconds=5),
+    deadline=None,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
     derandomize=True,
     database=None,
