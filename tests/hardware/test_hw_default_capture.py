@@ -29,6 +29,9 @@ _NO_ANSWER = "the robot or the hand stopped answering"
 #: calculation, from the state a starved franky-sim reports): seen in 2 of 9 clean-clone CI runs,
 #: once after the driver's three settled retries (PLAN_RETRY_SETTLE_S) of a station move
 _PLAN_REJECTED = "Motion planner failed with error code -110"
+#: a gripper command past its deadline (travel + 5 s): seen once in a clean-clone run, a 2 s
+#: gripper open of the starved franky-sim's hand not done in 5.6 s
+_HAND_LATE = "the Franka Hand did not finish the"
 
 
 def _capture(cmd: list[str]) -> subprocess.CompletedProcess[str]:
@@ -48,13 +51,14 @@ def test_default_six_ep_capture_runs_adjusted_eps_within_the_limits(franky_sim, 
     cmd = [*CLI, "capture", "--driver", "franky", "--robot", franky_sim.host, "--mic", "world", "--driver-config",
            str(cfg), "--object", "jar-01:liquid-half", "--preset", "small", "--seed", "1", "--out", str(out), "--json"]
     res = _capture(cmd)
-    if res.returncode != 0 and any(s in res.stderr for s in (_LINK_LOST, _NO_ANSWER, _PLAN_REJECTED)):
+    if res.returncode != 0 and any(s in res.stderr for s in (_LINK_LOST, _NO_ANSWER, _PLAN_REJECTED, _HAND_LATE)):
         # franky-sim answers libfranka's 1 kHz loop in real time; on a CPU-starved test machine
         # (a parallel test worker on 2 cores) it can miss the UDP exchange, or (seen once in six
         # CI runs, not reproduced in 5 loaded runs since) stop answering a command. That is the
         # simulator, not the EP adjustment under test: one retry on a fresh file. Rejected plans
         # and squeezes outside their window are retried by the driver itself first; a plan still
-        # rejected after those retries gets this one retry too; any other failure fails at once.
+        # rejected after those retries gets this one retry too, as does a gripper command past its
+        # deadline; any other failure fails at once.
         out.unlink(missing_ok=True)
         res = _capture(cmd)
     assert res.returncode == 0, res.stderr[-3000:]
