@@ -35,8 +35,13 @@ lint: venv
 	$(PY) -m ruff check tactilecli tests benchmarks
 	$(PY) -m mypy
 
+# The hardware tests run franky-sim's 1 kHz loop in real time: they get a pytest call of their
+# own, without parallel workers, after the rest (docs/hardware.md, section 7). Both calls run
+# and the target fails if either failed.
 test: lint
-	$(PY) -m pytest -n $(JOBS) --dist loadgroup -q
+	@$(PY) -m pytest -n $(JOBS) --dist loadgroup -q --ignore=tests/hardware; rest=$$?; \
+	  $(PY) -m pytest -q -p no:xdist tests/hardware; hw=$$?; \
+	  test $$rest -eq 0 -a $$hw -eq 0
 
 bench: venv
 	@for b in benchmarks/bench_*.py; do echo "== $$b"; $(PY) $$b || exit 1; done

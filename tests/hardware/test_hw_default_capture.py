@@ -25,10 +25,11 @@ _LINK_LOST = "libfranka: UDP receive: Timeout"
 #: what the driver's watchdog writes when a libfranka call never returns (franky-sim stopped answering)
 _NO_ANSWER = "the robot or the hand stopped answering"
 
-#: a plan Ruckig rejected on every one of the driver's retries (error -110, its execution-time
-#: calculation, from the state a starved franky-sim reports): seen in 2 of 9 clean-clone CI runs,
-#: once after the driver's three settled retries (PLAN_RETRY_SETTLE_S) of a station move
-_PLAN_REJECTED = "Motion planner failed with error code -110"
+#: a plan Ruckig rejected on every one of the driver's retries, from the state a starved
+#: franky-sim reports: error -110 (its execution-time calculation) in 2 of 9 clean-clone CI runs,
+#: once after the driver's three settled retries (PLAN_RETRY_SETTLE_S) of a station move, and
+#: -101 (trajectory duration) once, on a transit; any Ruckig code gets the test's one retry
+_PLAN_REJECTED = "Motion planner failed with error code"
 #: a gripper command past its deadline (travel + 5 s): seen once in a clean-clone run, a 2 s
 #: gripper open of the starved franky-sim's hand not done in 5.6 s
 _HAND_LATE = "the Franka Hand did not finish the"
