@@ -120,14 +120,13 @@ def mel_reliance(run: str | Path, dataset: str | Path, *, lags: Sequence[int] = 
         raise ConfigError(f"{dataset}: no demonstration step to measure")
     rng = np.random.default_rng(seed)
     picked = np.sort(rng.choice(len(sampler), size=min(rows, len(sampler)), replace=False))
-    firsts = demos.segments["first_step"].to_numpy(np.int64)
     xyz = demos.object_xyz()
     norm = policy.normalizer
     half = norm.half_range(ACTION)
     n_exec = cfg.model.n_action_steps
     model = policy.model.eval()
 
-    def window_of(steps: np.ndarray) -> np.ndarray:
+    def window_of(steps: np.ndarray) -> np.ndarray:  # another step's window: any row's
         order = np.argsort(steps)
         return np.asarray(demos.mel[steps[order]], np.float32)[np.argsort(order)]
 
@@ -137,23 +136,21 @@ def mel_reliance(run: str | Path, dataset: str | Path, *, lags: Sequence[int] = 
     for i in range(0, len(picked), 128):
         part = picked[i:i + 128]
         raw = sampler.gather(part)
-        step = sampler.steps[part]
-        first = firsts[sampler.owner[part]]
+        own = raw[MEL]
         ctx = np.stack([provider.training(demos.labels(k), rng) for k in raw[SEGMENT]])
         other = window_of(sampler.steps[rng.integers(0, len(sampler), len(part))])
         keep = None
         for m in modes:
-            if m.startswith("lag_"):
-                raw[MEL] = window_of(np.maximum(step - int(m[4:]), first))
+            if m.startswith("lag_"):  # the segment's window K steps earlier (at most its first)
+                raw[MEL] = sampler.gather(part, mel_lag=np.full(len(part), int(m[4:])))[MEL]
             elif m == "other_step":
                 raw[MEL] = other
             elif m == "own":
-                raw[MEL] = window_of(step)
+                raw[MEL] = own
             batch = make_batch(raw, ctx, xyz[raw[SEGMENT]], norm)
             if m == "mean_window":
                 batch[MEL] = torch.zeros_like(batch[MEL])
-            with torch.no_grad():
-                pred = model.predict_chunk(batch)[:, :n_exec]
+            pred = model.predict_chunk(batch)[:, :n_exec]  # under inference_mode
             keep = (~batch[ACTION_IS_PAD][:, :n_exec]).unsqueeze(-1).double()
             sums[m] += ((pred - batch[ACTION][:, :n_exec]).abs().double() * keep).sum((0, 1)).numpy()
         assert keep is not None

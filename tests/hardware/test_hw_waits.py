@@ -93,10 +93,12 @@ class _Hand:
 class _Arm:
     """The arm between motions: a state whose clock advances; ``move`` fails ``rejects`` times."""
 
-    def __init__(self, rejects: int = 0, hangs: int = 0) -> None:
+    def __init__(self, rejects: int = 0, hangs: int = 0, coast: int | None = 0) -> None:
         self.ms = 0
         self.rejects = rejects
         self.hangs = hangs
+        self.coast = coast  # state reads a rejected move keeps the arm moving (None: for good)
+        self.coasting = 0
         self.stops = 0
         self.moves = 0
         self.has_errors = False
@@ -104,13 +106,18 @@ class _Arm:
     @property
     def state(self) -> Any:
         self.ms += 1
+        self.coasting = max(self.coasting - 1, 0) if self.coast is not None else self.coasting
+        dq = [0.05 if self.coasting else 0.0] * 7
         return SimpleNamespace(time=SimpleNamespace(to_msec=lambda ms=self.ms: ms), O_F_ext_hat_K=[0.0] * 6,
-                               q=[0.0] * 7, dq=[0.0] * 7, tau_J=[0.0] * 7, last_motion_errors="",
+                               q=[0.0] * 7, dq=dq, tau_J=[0.0] * 7, last_motion_errors="",
                                O_dP_EE_d=SimpleNamespace(linear=[0.0] * 3, angular=[0.0] * 3))
 
     def move(self, motion: Any, asynchronous: bool) -> None:
         self.moves += 1
+        if self.coasting:  # Ruckig cannot synchronise from a start state still moving
+            raise RuntimeError("libfranka: Motion planner failed with error code -111")
         if self.moves <= self.rejects:
+            self.coasting = 1 if self.coast is None else self.coast
             raise RuntimeError("libfranka: Motion planner failed with error code -110")
 
     def join_motion(self, timeout: float) -> bool:
@@ -184,6 +191,22 @@ def test_a_rejected_plan_is_retried_after_settling(monkeypatch) -> None:
     with pytest.raises(DriverError, match="Motion planner failed"):  # no way to rebuild it: no retry
         robot._move("procedure 2 (tap_cavity)", _Motion(), pub)
     assert arm.moves == 1
+
+
+def test_a_retry_waits_until_the_arm_is_at_rest(monkeypatch) -> None:
+    monkeypatch.setattr(franky_robot, "PLAN_RETRY_SETTLE_S", (0.01,))
+    arm = _Arm(rejects=1, coast=100)  # still moving for 100 state reads (about 0.2 s) after the reject
+    robot, pub = _robot(arm=arm)
+    robot._move("procedure 2 (tap_cavity)", _Motion(), pub, _Motion)
+    assert arm.moves == 2 and arm.coasting == 0  # the one retry started from rest, and ran
+    monkeypatch.setattr(franky_robot, "REST_WAIT_S", 0.05)
+    arm = _Arm(rejects=1, coast=None)  # an arm that never reports rest: the retry goes after the bound
+    robot, pub = _robot(arm=arm)
+    t0 = time.monotonic()
+    with pytest.raises(DriverError, match=r"motion aborted by the robot: libfranka: Motion planner failed with "
+                                          r"error code -111"):
+        robot._move("procedure 2 (tap_cavity)", _Motion(), pub, _Motion)
+    assert arm.moves == 2 and time.monotonic() - t0 < 1.0
 
 
 _STUCK = """

@@ -84,6 +84,11 @@ MOTION_TIMEOUT_S = 60.0
 #: synchronise a motion whose start state is still moving (franky-sim on a starved machine
 #: left the arm settling after a tap; seen as "Motion planner failed with error code -110")
 PLAN_RETRY_SETTLE_S = (0.2, 0.5, 1.0)
+#: after its settling pause a retry also waits, up to :data:`REST_WAIT_S`, until every joint is
+#: slower than this (rad/s): a stopped arm still decelerating (franky-sim takes about 0.6 s from
+#: a slow move) gives Ruckig a moving start state it may fail to synchronise (seen as -111)
+REST_DQ_RAD_S = 0.005
+REST_WAIT_S = 2.0
 #: a libfranka call that has not returned for this long while a procedure runs ends the process
 #: with one line (see :class:`_Watchdog`); the driver's own waits return every 2-10 ms
 STUCK_S = 30.0
@@ -715,10 +720,14 @@ class FrankyRobot:
             motion = self._settle_and_rebuild(what, pub, settles.pop(0), make)
 
     def _settle_and_rebuild(self, what: str, pub: _Publisher, settle_s: float, make: Callable[[], Any]) -> Any:
-        """Before a retry: clear errors, hold ``settle_s`` while publishing, build a fresh motion."""
-        if self._robot.has_errors:
+        """Before a retry: clear errors, hold ``settle_s`` while publishing and then until the arm
+        is at rest (at most :data:`REST_WAIT_S` more), build a fresh motion."""
+        robot = self._robot
+        if robot.has_errors:
             self._recover(what)
         self._idle(pub, settle_s)
+        self._idle(pub, REST_WAIT_S,
+                   until=lambda: float(np.max(np.abs(np.asarray(robot.state.dq, np.float64)))) < REST_DQ_RAD_S)
         return make()
 
     def _end_motion(self) -> None:
