@@ -20,6 +20,11 @@ Prints one JSON document (``--out FILE`` also writes it). ``--quick`` uses fewer
 a smoke run); ``--chunk-only`` times only the chunk inference of ``state`` beside ``cpu`` and
 ``default`` (seconds), and the ``state`` chunk of a model left in train mode (``predict_chunk``
 then switches it to eval and back on every call: the cost the runner paid before).
+``--mel-cnn`` times the vibrotactile token's log-mel CNN alone (``Cnn14Encoder``, the state
+preset's widths on a 2 x 64 x 139 window): ours (channels-last input when training, oneDNN's
+NHWC convolutions; the default layout at inference) beside the same weights on the default
+NCHW layout throughout, a batch-1 forward (inference) and a batch-64 forward + backward
+(training), with the multiply-accumulates per window.
 """
 
 from __future__ import annotations
@@ -148,6 +153,8 @@ def main() -> None:
     p.add_argument("--quick", action="store_true")
     p.add_argument("--chunk-only", action="store_true",
                    help="only the chunk inference of --obs state beside the vision presets (seconds)")
+    p.add_argument("--mel-cnn", action="store_true",
+                   help="only the vibrotactile token's CNN: channels-last (ours) against NCHW, inference and training")
     p.add_argument("--out", type=Path, default=None, help="also write the JSON document to this file")
     p.add_argument("--threads", type=int, default=2,
                    help="torch threads (2: as LeRobot's reference figures; 1: process CPU time is the compute; with 2 on a busy machine "
@@ -156,6 +163,11 @@ def main() -> None:
     torch.set_num_threads(a.threads)
     reps, steps = (10, 1) if a.quick else (25, 4)
     t0 = time.time()
+    if a.mel_cnn:
+        doc = _mel_cnn(reps * 4)
+        doc["time_s"] = round(time.time() - t0, 1)
+        _emit(doc, a.out)
+        return
     if a.chunk_only:
         doc = _chunk_only(reps * 4)
         doc["time_s"] = round(time.time() - t0, 1)
@@ -259,6 +271,78 @@ def _chunk_only(reps: int) -> dict:
         "speedup_vs_default_cpu_median": round(doc["inference"]["default"]["cpu_ms_median"] / max(st["cpu_ms_median"], 1e-6), 1),
     }
     return doc
+
+
+def _conv_macs(enc: torch.nn.Module, shape: tuple[int, ...]) -> int:
+    """Multiply-accumulates of every convolution of ``enc`` for one input of ``shape``."""
+    macs = 0
+
+    def hook(m: torch.nn.Module, _inp: object, out: torch.Tensor) -> None:
+        nonlocal macs
+        assert isinstance(m, torch.nn.Conv2d)
+        macs += out[0].numel() * (m.in_channels // m.groups) * m.kernel_size[0] * m.kernel_size[1]
+
+    handles = [m.register_forward_hook(hook) for m in enc.modules() if isinstance(m, torch.nn.Conv2d)]
+    with torch.inference_mode():
+        enc(torch.zeros(1, *shape))
+    for h in handles:
+        h.remove()
+    return macs
+
+
+def _mel_cnn(reps: int) -> dict:
+    """The token's CNN alone: ours (channels-last input when training) against NCHW, same weights."""
+    from tactilecli.policy.act.backbone import Cnn14Encoder
+
+    cfg = preset_config("state", context="text", data={"context_dim": 384}).model
+    shape = (cfg.n_mics, cfg.mel_bins, cfg.mel_frames)
+    torch.manual_seed(0)
+    enc = Cnn14Encoder(cfg.n_mics, cfg.vibro_widths, cfg.vibro_dim)
+
+    def nchw(mel: torch.Tensor) -> torch.Tensor:  # the forward before channels-last, step by step
+        x = enc.blocks(enc.bn0(mel.contiguous())).mean(dim=2)
+        return torch.relu(enc.fc(x.amax(dim=2) + x.mean(dim=2)))
+
+    def timed(fn, n: int) -> dict:
+        for _ in range(max(2, n // 10)):
+            fn()
+        times = []
+        for _ in range(n):
+            t0 = time.perf_counter()
+            fn()
+            times.append((time.perf_counter() - t0) * 1000)
+        times.sort()
+        return {"wall_ms_median": round(statistics.median(times), 3), "wall_ms_min": round(times[0], 3), "reps": n}
+
+    one = torch.randn(1, *shape)
+    batch = torch.randn(64, *shape)
+    enc.eval()
+    with torch.inference_mode():
+        assert torch.allclose(enc(one), nchw(one), atol=1e-5)
+        infer = {"ours": timed(lambda: enc(one), reps * 10)}
+        infer["nchw"] = timed(lambda: nchw(one), reps * 10)
+    enc.train()
+
+    def step(fn) -> None:
+        enc.zero_grad(set_to_none=True)
+        fn(batch).sum().backward()
+
+    train = {"ours": timed(lambda: step(enc), max(4, reps // 5))}
+    train["nchw"] = timed(lambda: step(nchw), max(4, reps // 5))
+    macs = _conv_macs(enc.eval(), shape)
+    best = infer["ours"]["wall_ms_min"]
+    return {
+        "benchmark": "policy-mel-cnn",
+        "machine": {"cpu": platform.processor() or platform.machine(), "threads": torch.get_num_threads(),
+                    "loadavg_start": list(os.getloadavg()), "torch": torch.__version__},
+        "window": list(shape), "widths": list(cfg.vibro_widths), "conv_macs_per_window": macs,
+        "inference_batch1": infer, "train_step_batch64": train,
+        "comparison": {
+            "inference_speedup_median": round(infer["nchw"]["wall_ms_median"] / infer["ours"]["wall_ms_median"], 2),
+            "train_speedup_median": round(train["nchw"]["wall_ms_median"] / train["ours"]["wall_ms_median"], 2),
+            "inference_gflops_at_min": round(2 * macs / (best * 1e6), 1),
+        },
+    }
 
 
 def _emit(doc: dict, out: Path | None) -> None:

@@ -116,6 +116,10 @@ class Cnn14Encoder(nn.Module):
                 nn.init.kaiming_normal_(m.weight, mode="fan_out", nonlinearity="relu")
 
     def forward(self, mel: torch.Tensor) -> torch.Tensor:
+        if self.training:  # channels-last: oneDNN's NHWC convolutions and their backward, faster
+            # on a training batch; at batch 1 the default layout's direct kernels are faster
+            # (benchmarks/bench_policy.py --mel-cnn)
+            mel = mel.contiguous(memory_format=torch.channels_last)
         x = self.blocks(self.bn0(mel))  # (B, C, F', T')
         x = x.mean(dim=2)  # mean over frequency -> (B, C, T')
         x = x.amax(dim=2) + x.mean(dim=2)  # PANN: max + mean over time -> (B, C)
