@@ -211,6 +211,7 @@ def evaluate_policy(
                     "expected_strategy": row["expected_strategy"], "executed_strategy": row["executed_strategy"],
                     "held_strategy": row.get("held_strategy"),
                     "decision_success": bool(decision), "success": bool(row["success"]), "reason": row.get("reason"),
+                    "close": row.get("close"),
                     "steps": steps_used[j] if j < len(steps_used) else None,
                     "inferred": inferred[j].get("pred") if j < len(inferred) else None,
                 })

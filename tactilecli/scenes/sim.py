@@ -103,9 +103,11 @@ class Attempts:
     """What the robot *commanded*, whether or not a grasp held: the strategy it attempted.
 
     ``events``: per commanded close (the width target drops by ``ATTEMPT_WIDTH_STEP_M`` from
-    its last high) ``{"event": "close", "t_s", "object", "kind", "tcp"}`` with ``object`` the
-    object whose surface (a box: its knob) is within ``NEAR_OBJECT_M`` of the TCP (-1: none)
-    and ``kind`` the hand's approach axis (top / side / oblique, knob for a box); per
+    its last high) ``{"event": "close", "t_s", "object", "kind", "tcp", "offsets", "tilts_deg"}``
+    with ``object`` the object whose surface (a box: its knob) is within ``NEAR_OBJECT_M`` of
+    the TCP (-1: none), ``kind`` the hand's approach axis (top / side / oblique, knob for a
+    box), and per object the TCP minus its body centre (a box: its knob) in world axes (m) and
+    its tilt from the vertical (degrees) at that moment; per
     commanded open after a close ``{"event": "open", "t_s", "object", "region", "tcp"}``
     with the region under the hand. ``tilted_over_sink[i]``: while the gripper was closed
     after a close near object ``i``, the object *as if it were held* (the hand's motion applied
@@ -117,6 +119,18 @@ class Attempts:
 
     def first_close(self, i: int) -> dict[str, object] | None:
         return next((e for e in self.events if e["event"] == "close" and e["object"] == i), None)
+
+    def nearest_close(self, i: int) -> dict[str, object] | None:
+        """Where the commanded close nearest object ``i`` closed, for telling why a grasp never
+        held: ``{"t_s", "kind", "near", "offset_m", "object_tilt_deg"}`` (``near``: the close
+        counted for this object; ``offset_m``: the TCP minus the object's centre, a box: its
+        knob, in world axes), or None when the gripper never closed."""
+        closes = [e for e in self.events if e["event"] == "close"]
+        if not closes:
+            return None
+        e = min(closes, key=lambda c: float(np.linalg.norm(np.asarray(c["offsets"])[i])))
+        return {"t_s": e["t_s"], "kind": e["kind"], "near": e["object"] == i,
+                "offset_m": e["offsets"][i], "object_tilt_deg": e["tilts_deg"][i]}  # type: ignore[index]
 
     def open_after(self, close: dict[str, object]) -> dict[str, object] | None:
         """The first open that follows ``close``."""
@@ -470,8 +484,13 @@ class SceneSim:
             self._closed, self._w_low, self._w_close = True, w, w
             i = self._near_object(tcp)
             kind = "knob" if i >= 0 and self.specs[i].shape == "box" else self._approach_kind()
+            offsets, tilts = [], []
+            for j, spec in enumerate(self.specs):
+                ref = self.knob_position(j) if spec.shape == "box" else self.object_pose(j)[0]
+                offsets.append([round(float(v), 4) for v in tcp - ref])
+                tilts.append(round(float(np.degrees(self.tilt(j))), 1))
             att.events.append({"event": "close", "t_s": round(self.t_s, 4), "object": i, "kind": kind,
-                               "tcp": [round(float(v), 4) for v in tcp]})
+                               "tcp": [round(float(v), 4) for v in tcp], "offsets": offsets, "tilts_deg": tilts})
             if i >= 0 and self.specs[i].shape != "box":
                 pos, orot = self.object_pose(i)
                 self._close_ref = (i, rot.T @ (pos - tcp), rot.T @ orot[:, 2])

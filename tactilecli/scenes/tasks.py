@@ -327,7 +327,7 @@ def _rearrange_object(task: str, sim: SceneSim, i: int, initial_xyz: np.ndarray)
         success, reason = True, "ok"
     return {"object_id": spec.object_id, "expected_strategy": expected, "executed_strategy": executed,
             "held_strategy": held, "decision": bool(decision_ok), "success": bool(success and decision_ok),
-            "reason": reason}
+            "reason": reason, "close": sim.attempts.nearest_close(i)}
 
 
 def _pour_object(sim: SceneSim, i: int) -> dict[str, object]:
@@ -368,7 +368,8 @@ def _pour_object(sim: SceneSim, i: int) -> dict[str, object]:
     else:
         success, reason = True, "ok"
     return {"object_id": spec.object_id, "expected_strategy": expected, "executed_strategy": executed,
-            "held_strategy": held, "decision": bool(decision_ok), "success": bool(success), "reason": reason}
+            "held_strategy": held, "decision": bool(decision_ok), "success": bool(success), "reason": reason,
+            "close": sim.attempts.nearest_close(i)}
 
 
 def _box_object(sim: SceneSim, i: int, initial_xyz: np.ndarray) -> dict[str, object]:
@@ -394,7 +395,8 @@ def _box_object(sim: SceneSim, i: int, initial_xyz: np.ndarray) -> dict[str, obj
     else:
         success, reason = True, "ok"
     return {"object_id": spec.object_id, "expected_strategy": expected, "executed_strategy": executed,
-            "decision": bool(decision_ok), "success": bool(success), "reason": reason}
+            "decision": bool(decision_ok), "success": bool(success), "reason": reason,
+            "close": sim.attempts.nearest_close(i)}
 
 
 def check_episode(task: str, sim: SceneSim, initial: Sequence[np.ndarray]) -> EpisodeResult:

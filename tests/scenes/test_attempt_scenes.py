@@ -89,3 +89,31 @@ def test_open_box_knob_approach_on_air_is_the_decision() -> None:
     assert not row["success"]  # the knob was never held: the tray stays shut
     others = [r for k, r in enumerate(res.per_object) if k != heavy]
     assert all(r["executed_strategy"] == "skip" and r["decision"] for r in others)
+
+
+def test_the_nearest_close_says_where_the_hand_closed(rigid_liquid) -> None:
+    env, res = _run("rearrange", [placed(rigid_liquid)])
+    close = res.per_object[0]["close"]
+    first = env.sim.attempts.first_close(0)
+    assert close is not None and close["near"] and close["kind"] == first["kind"] == "top"
+    radial = float(np.hypot(*close["offset_m"][:2]))
+    assert radial < 0.02 and close["object_tilt_deg"] < 10  # a top grasp over the standing container
+    # the same object, the gripper closed at the home pose: far away, not near, the true offset
+    from tactilecli.scenes.env import make_env
+
+    env = make_env("rearrange", objects="seen", seed=0, render=False, audio=False)
+    env.reset(placements=[placed(rigid_liquid)])
+    target = env.sim.target.copy()
+    for width in (0.08, 0.08, 0.0, 0.0):
+        target[7] = width
+        env.step(target)
+    close = env.result().per_object[0]["close"]
+    tcp, _ = env.sim.tcp_pose()
+    pos, _ = env.sim.object_pose(0)
+    assert close is not None and not close["near"]
+    assert np.allclose(close["offset_m"], tcp - pos, atol=0.01)
+    assert np.linalg.norm(close["offset_m"]) > 0.1
+    idle = make_env("rearrange", objects="seen", seed=0, render=False, audio=False)
+    idle.reset(placements=[placed(rigid_liquid)])
+    idle.step(idle.sim.target)
+    assert idle.result().per_object[0]["close"] is None  # never closed
