@@ -23,11 +23,15 @@ evaluates it on seen and unseen objects and writes ``DIR/experiment.json`` (with
 every run trained with, ``--set`` included, and the ``settings`` among them that differ from the
 preset's) and ``DIR/table.md``
 (counts summed over seeds, in the layout of the paper's table ``policy-results-all``) after
-every configuration, so that a stopped experiment keeps the rows it finished.
+every configuration, so that a stopped experiment keeps the rows it finished. Each configuration
+that reads a representation run (tactile, text, one-hot) records which one as
+``representation``: its folder, preset, seed, head, dataset and the SHA-256 of its weights, so
+that two experiments on different runs are told apart (the report labels their rows by it).
 """
 
 from __future__ import annotations
 
+import hashlib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -43,7 +47,7 @@ from tactilecli.policy.train import train_policy
 from tactilecli.progress import ProgressFn
 from tactilecli.seeds import check_seeds
 
-__all__ = ["ORACLE_VISION", "VARIANTS", "Variant", "non_preset_settings", "run_policy_experiment"]
+__all__ = ["ORACLE_VISION", "VARIANTS", "Variant", "non_preset_settings", "representation_of", "run_policy_experiment"]
 
 
 @dataclass(frozen=True)
@@ -123,6 +127,25 @@ def non_preset_settings(preset: str, overrides: dict[str, Any]) -> dict[str, Any
     return out
 
 
+def representation_of(run: str | Path) -> dict[str, Any]:
+    """Which representation run a configuration read: its resolved folder, the preset, seed, head
+    and dataset of its ``config.json``, and the SHA-256 of ``model.safetensors`` (the identity that
+    survives a moved or renamed folder; None where the run has no weights file)."""
+    path = Path(run).resolve()
+    cfg = read_json(path / "config.json")
+    weights = path / "model.safetensors"
+    digest = None
+    if weights.is_file():
+        h = hashlib.sha256()
+        with weights.open("rb") as fh:
+            for block in iter(lambda: fh.read(1 << 20), b""):
+                h.update(block)
+        digest = h.hexdigest()
+    return {"run": str(path), "preset": cfg.get("preset"), "seed": cfg.get("seed"),
+            "head": (cfg.get("model") or {}).get("head"), "dataset": (cfg.get("data") or {}).get("dataset"),
+            "weights_sha256": digest}
+
+
 def run_policy_experiment(
     task: str,
     dataset: str | Path,
@@ -160,6 +183,7 @@ def run_policy_experiment(
     results: list[dict[str, Any]] = []
     for v in chosen:
         per_seed: dict[str, Any] = {}
+        reps: list[dict[str, Any]] = []
         for seed in seeds:
             run = root / "runs" / v.name / f"seed{seed}"
             ov = {**overrides, "model.use_vibro": v.vibro}
@@ -167,6 +191,9 @@ def run_policy_experiment(
             resume = (run / "config.json").is_file()
             train_policy(dataset, run, context=v.context, rep=None if v.context in (ContextKind.none, ContextKind.oracle) else rep_for,
                          preset=preset, seed=seed, overrides=ov, resume=resume)
+            used = read_json(run / "config.json").get("rep")
+            if used and all(r["run"] != str(Path(used).resolve()) for r in reps):
+                reps.append(representation_of(used))
             per_seed[str(seed)] = {}
             for split in SPLITS:
                 path = run / "rollouts" / f"{task}-{split}.json"
@@ -180,6 +207,7 @@ def run_policy_experiment(
                            "overall": _sum_counts([p[split] for p in per_seed.values()], "overall")}
                    for split in SPLITS}
         results.append({"name": v.name, "label": v.label, "context": v.context.value, "vibro": v.vibro,
+                        "representation": reps[0] if len(reps) == 1 else (reps or None),
                         "per_seed": per_seed, "summary": summary})
         # the documents so far after every configuration: a stopped experiment keeps its table
         doc = {"kind": "policy-experiment", "task": task, "seeds": list(seeds), "preset": preset,

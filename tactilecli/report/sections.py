@@ -417,6 +417,22 @@ def _settings(doc: dict) -> str:
     return f"; {', '.join(out)}" if out else ""
 
 
+def _representation(variant: dict) -> str:
+    """The representation run a configuration read (recorded by policy-experiment) as
+    ``; rep rep0 3fa2c1d0`` (folder name, first 8 hex digits of its weights' SHA-256), so that two
+    experiments of one configuration on different representation runs are told apart; "" where
+    it read none or the document predates the field."""
+    reps = variant.get("representation")
+    if not isinstance(reps, (dict, list)) or not reps:
+        return ""
+    tags = []
+    for r in reps if isinstance(reps, list) else [reps]:
+        name = Path(str(r.get("run") or "?")).name
+        sha = r.get("weights_sha256")
+        tags.append(f"{name} {sha[:8]}" if isinstance(sha, str) else name)
+    return f"; rep {', '.join(tags)}"
+
+
 def _policy_all_tasks(exps: list) -> Table | None:
     """Counts of each configuration run on two or more tasks, summed over the tasks of the policy
     experiments (the paper's aggregate, "154/167 seen"), with the paper's sum over the same tasks
@@ -487,7 +503,7 @@ def policy(inputs: Inputs, out: Path) -> Section:
                     s = v["summary"].get(objects)
                     if s:
                         _policy_rows(table, f"{v.get('label') or v['name']} (experiment, {n} seed{'' if n == 1 else 's'}"
-                                            f"{_settings(exp.doc)})", task, objects,
+                                            f"{_settings(exp.doc)}{_representation(v)})", task, objects,
                                      v["context"], v.get("vibro"), s["decision"], s["overall"])
             for run, d in [(r, d) for r, d in docs if d["task"] == task and d["objects"] == objects]:
                 vision = "" if d.get("vibro", True) else ", vision only"

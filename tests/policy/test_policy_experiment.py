@@ -3,11 +3,12 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from tactilecli.errors import ConfigError
 from tactilecli.policy import VARIANTS, run_policy_experiment
-from tactilecli.policy.experiment import ORACLE_VISION, non_preset_settings
+from tactilecli.policy.experiment import ORACLE_VISION, non_preset_settings, representation_of
 from tactilecli.report.paper_numbers import match_context
 from tests.policy.conftest import TINY
 from tests.policy.scene_double import DoubleEnv
@@ -112,3 +113,38 @@ def test_non_preset_settings_keep_what_differs_from_the_preset() -> None:
     assert non_preset_settings("state", over) == {"train.epochs": 20, "train.mel_dropout": 0.5}
     assert non_preset_settings("state", {}) == {}
     assert non_preset_settings("cpu", {"train.qpos_noise_std": 0.3}) == {"train.qpos_noise_std": 0.3}
+
+
+def test_the_experiment_records_which_representation_run_each_row_read(
+        tmp_path: Path, demoset: Path, rep_run: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import hashlib
+    import shutil
+
+    from safetensors.numpy import save_file
+
+    from tactilecli.jsonio import write_json
+    from tactilecli.policy import experiment
+
+    assert representation_of(rep_run)["weights_sha256"] is None  # a run without weights: no digest
+    rep_run = Path(shutil.copytree(rep_run, tmp_path / "rep"))
+    save_file({"w": np.arange(6, dtype=np.float32)}, str(rep_run / "model.safetensors"))
+
+    def trained(dataset, run, **kw):  # what train_policy leaves: the run's config names its --rep
+        write_json(Path(run) / "config.json", {"rep": str(Path(kw["rep"]).resolve()) if kw["rep"] else None})
+
+    def evaluated(run, task, **kw):
+        counts = {"success": 1, "total": 3, "rate": 1 / 3, "ci95": [0.06, 0.79]}
+        return {"decision": counts, "overall": counts}
+
+    monkeypatch.setattr(experiment, "train_policy", trained)
+    monkeypatch.setattr(experiment, "evaluate_policy", evaluated)
+    doc = run_policy_experiment("pour", demoset, tmp_path / "exp", seeds=[0, 1], rep=rep_run, obs="state",
+                                variants=["tactile-vision", "oracle"])
+    tactile, oracle = doc["variants"]
+    assert oracle["representation"] is None  # the oracle's context reads no representation run
+    rep = tactile["representation"]
+    assert rep == representation_of(rep_run)
+    cfg = json.loads((rep_run / "config.json").read_text())
+    assert rep["run"] == str(rep_run.resolve()) and rep["preset"] == cfg.get("preset")
+    assert rep["weights_sha256"] == hashlib.sha256((rep_run / "model.safetensors").read_bytes()).hexdigest()
+    assert json.loads((tmp_path / "exp" / "experiment.json").read_text())["variants"][0]["representation"] == rep

@@ -201,3 +201,23 @@ def test_policy_counts_summed_over_tasks_beside_the_papers_sum(tmp_path: Path) -
     one = build_report_detailed([coffee], tmp_path / "rep1")
     assert one.sections == ["policy", "paper"]
     assert not (tmp_path / "rep1" / "tables" / "policy-all-tasks.md").exists()  # one task: nothing to sum
+
+
+def test_experiments_on_two_representation_runs_get_two_row_labels(tmp_path: Path) -> None:
+    from ._inputs_factory import write_policy_experiment
+
+    made = []
+    for name, sha in (("a", "3fa2c1d0" + "0" * 56), ("b", "9b1e77aa" + "1" * 56)):
+        exp = write_policy_experiment(tmp_path / name, seeds=(0,))
+        doc = json.loads((exp / "experiment.json").read_text())
+        for v in doc["variants"]:  # as policy-experiment records the run a text context read
+            if v["context"] == "text":
+                v["representation"] = {"run": f"/runs/rep-{name}", "preset": "cpu", "seed": 0, "head": "triplet",
+                                       "dataset": "ds", "weights_sha256": sha}
+        (exp / "experiment.json").write_text(json.dumps(doc))
+        made.append(exp)
+    build_report_detailed(made, tmp_path / "rep")
+    md = (tmp_path / "rep" / "tables" / "policy-rearrange-coffee.md").read_text()
+    assert "| Text context, vision only (experiment, 1 seed; rep rep-a 3fa2c1d0) |" in md
+    assert "| Text context, vision only (experiment, 1 seed; rep rep-b 9b1e77aa) |" in md
+    assert md.count("| Baseline w/o context (experiment, 1 seed) |") == 2  # no representation: no tag
