@@ -30,6 +30,9 @@ def demos(
                                             help="Camera images are N x N pixels.")] = 96,
     cameras: Annotated[bool, typer.Option("--cameras/--no-cameras",
                                           help="Render the cameras (--no-cameras: black frames, for --obs state policies).")] = True,
+    action_noise: Annotated[float, typer.Option(
+        "--action-noise", help="Execute the expert's joint targets with Gaussian noise of this std [rad] and "
+                               "record the clean targets (recovery data); 0: no noise.")] = 0.0,
     as_json: Annotated[bool, typer.Option("--json", help="Print the index as one JSON document.")] = False,
 ) -> None:
     """Record scripted-expert demonstrations of a task scene as MCAP files."""
@@ -37,7 +40,8 @@ def demos(
 
     with lazy_progress(f"demos {task}", as_json) as on_progress:  # drawn once the inputs are checked
         index = record_demos(task, out, episodes=episodes, objects=objects.value, jobs=jobs, seed=seed,
-                             image_size=(image_size, image_size), render=cameras, on_progress=on_progress)
+                             image_size=(image_size, image_size), render=cameras, action_noise_rad=action_noise,
+                             on_progress=on_progress)
     console.print(f"{len(index['episodes'])} episodes in {out} (expert success {index['expert_success']:.0%})")
     if as_json:
         emit_json(index)

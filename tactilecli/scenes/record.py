@@ -40,11 +40,14 @@ from tactilecli.scenes.episode import StepRecord, run_expert
 from tactilecli.scenes.sim import CONTROL_HZ
 from tactilecli.scenes.tasks import expected_strategy, task_spec
 
-__all__ = ["DEMO_FORMAT_VERSION", "JOINT_NAMES", "record_demos", "record_episode"]
+__all__ = ["DEMO_FORMAT_VERSION", "JOINT_NAMES", "MAX_ACTION_NOISE_RAD", "record_demos", "record_episode"]
 
 DEMO_FORMAT_VERSION = 1
 JOINT_NAMES = tuple(f"fr3_joint{i}" for i in range(1, 8)) + ("fr3_finger_joint1",)
 AUDIO_BLOCK = 1024
+#: The largest ``action_noise_rad``: 0.1 rad on every joint moves the TCP by several centimetres
+#: per step, past the grasp margins, so a larger value records failures rather than recoveries.
+MAX_ACTION_NOISE_RAD = 0.1
 
 
 def _jpeg(image: np.ndarray, quality: int) -> bytes:
@@ -65,9 +68,13 @@ def episode_name(task: str, objects: str, seed: int, episode: int) -> str:
 
 def record_episode(task: str, out_dir: Path, *, objects: str, seed: int, episode: int,
                    image_size: tuple[int, int] = (96, 96), jpeg_quality: int = 90, n_mics: int = 2,
-                   explorations: dict[str, str] | None = None, render: bool = True) -> dict[str, object]:
+                   explorations: dict[str, str] | None = None, render: bool = True,
+                   action_noise_rad: float = 0.0) -> dict[str, object]:
     """Run the expert for one episode and write its MCAP; returns the index entry. ``render=False``
-    records black camera frames (for camera-free policies: rendering is most of an episode's cost)."""
+    records black camera frames (for camera-free policies: rendering is most of an episode's cost).
+    ``action_noise_rad`` > 0 executes the expert's joint targets with that Gaussian noise while
+    ``/franka/joint_commands`` keeps the clean targets (:func:`run_expert`); the noise draws are
+    seeded by the episode."""
     from tactilecli.recording import TOPICS, RecordingWriter
     from tactilecli.recording.metadata import FORMAT_VERSION
 
@@ -117,7 +124,7 @@ def record_episode(task: str, out_dir: Path, *, objects: str, seed: int, episode
                     audio_t0[0] += n_full
                     audio_buf[:] = [stitched[n_full:]] if stitched.shape[0] > n_full else []
 
-            segments = run_expert(env, on_step=write_step)
+            segments = run_expert(env, on_step=write_step, action_noise_rad=action_noise_rad, noise_seed=ep_seed)
             if audio_buf:
                 rest = np.concatenate(audio_buf, axis=0)
                 writer.write_audio(int(round(audio_t0[0] * 1e9 / SAMPLE_RATE)), rest)
@@ -144,7 +151,7 @@ def record_episode(task: str, out_dir: Path, *, objects: str, seed: int, episode
             writer.add_metadata("tactilecli.demo", {
                 "format_version": str(DEMO_FORMAT_VERSION), "task": task, "objects": objects, "episode": str(episode),
                 "seed": str(seed), "rate_hz": str(CONTROL_HZ), "image_size": json.dumps(list(image_size)),
-                "n_mics": str(n_mics), "n_steps": str(env.steps),
+                "n_mics": str(n_mics), "n_steps": str(env.steps), "action_noise_rad": repr(float(action_noise_rad)),
                 "objects_json": json.dumps(objects_meta, sort_keys=True),
                 "segments_json": json.dumps(segments_meta, sort_keys=True),
                 "result_json": json.dumps({"decision_success": result.decision_success,
@@ -166,19 +173,19 @@ def record_episode(task: str, out_dir: Path, *, objects: str, seed: int, episode
             "strategies": [s["strategy"] for s in segments_meta]}
 
 
-def _worker(args: tuple[str, str, str, int, int, tuple[int, int], int, bool]) -> dict[str, object]:
-    task, out, objects, seed, episode, image_size, n_mics, render = args
+def _worker(args: tuple[str, str, str, int, int, tuple[int, int], int, bool, float]) -> dict[str, object]:
+    task, out, objects, seed, episode, image_size, n_mics, render, noise = args
     return record_episode(task, Path(out), objects=objects, seed=seed, episode=episode, image_size=image_size,
-                          n_mics=n_mics, render=render)
+                          n_mics=n_mics, render=render, action_noise_rad=noise)
 
 
 def record_demos(task: str, out: str | Path, *, episodes: int, objects: str = "seen", jobs: int = 1, seed: int = 0,
                  image_size: tuple[int, int] = (96, 96), n_mics: int = 2, render: bool = True,
-                 on_progress: ProgressFn | None = None) -> dict[str, object]:
+                 action_noise_rad: float = 0.0, on_progress: ProgressFn | None = None) -> dict[str, object]:
     """Record ``episodes`` expert demonstrations of ``task`` into folder ``out``.
 
-    Episode ``k`` depends only on (task, objects, seed, k): the same call gives the same files
-    whatever ``jobs`` is. Returns the index also written to ``out/demos.json``.
+    Episode ``k`` depends only on (task, objects, seed, k, action_noise_rad): the same call gives
+    the same files whatever ``jobs`` is. Returns the index also written to ``out/demos.json``.
     """
     task_spec(task)
     if objects not in ("seen", "unseen"):
@@ -187,6 +194,9 @@ def record_demos(task: str, out: str | Path, *, episodes: int, objects: str = "s
         raise ConfigError(f"--episodes {episodes}: expected at least 1")
     if jobs < 1:
         raise ConfigError(f"--jobs {jobs}: expected at least 1")
+    if not 0.0 <= action_noise_rad <= MAX_ACTION_NOISE_RAD:
+        raise ConfigError(f"--action-noise {action_noise_rad}: expected a joint-target noise std between 0 and "
+                          f"{MAX_ACTION_NOISE_RAD} rad")
     if len(image_size) != 2 or min(image_size) < 16 or max(image_size) > 512:
         raise ConfigError(f"--image-size {image_size}: expected H W between 16 and 512")
     out_dir = Path(out)
@@ -197,7 +207,8 @@ def record_demos(task: str, out: str | Path, *, episodes: int, objects: str = "s
     except OSError as exc:
         raise RecordingError(f"{out_dir}: cannot create the demonstration folder ({exc.strerror})") from exc
     size = (image_size[0], image_size[1])
-    work = [(task, str(out_dir), objects, seed, k, size, n_mics, render) for k in range(episodes)]
+    work = [(task, str(out_dir), objects, seed, k, size, n_mics, render, float(action_noise_rad))
+            for k in range(episodes)]
     entries: list[dict[str, Any]] = []
     if on_progress:
         on_progress(0, episodes, "")
@@ -222,7 +233,8 @@ def record_demos(task: str, out: str | Path, *, episodes: int, objects: str = "s
             raise
     entries.sort(key=lambda e: int(e["episode"]))
     index = {"format": "tactilecli-demos-index", "version": DEMO_FORMAT_VERSION, "task": task, "objects": objects,
-             "seed": seed, "image_size": list(image_size), "rate_hz": CONTROL_HZ, "episodes": entries,
+             "seed": seed, "image_size": list(image_size), "rate_hz": CONTROL_HZ,
+             "action_noise_rad": float(action_noise_rad), "episodes": entries,
              "expert_success": sum(bool(e["overall_success"]) for e in entries) / len(entries)}
     write_json(out_dir / "demos.json", index, sort_keys=True)
     return index

@@ -153,6 +153,34 @@ def test_ingest_errors(tmp_path: Path, pour_demos: Path) -> None:
         open_demos(taken)
 
 
+def test_action_noise_perturbs_the_arm_and_keeps_the_clean_targets(tmp_path: Path) -> None:
+    from mcap.reader import make_reader
+
+    data = {}
+    for noise in (0.0, 0.02):
+        demos = tmp_path / f"demos{noise}"
+        index = record_demos("pour", demos, episodes=1, seed=3, image_size=(16, 16), render=False,
+                             action_noise_rad=noise)
+        assert index["action_noise_rad"] == noise
+        with open(demos / str(index["episodes"][0]["path"]), "rb") as f:
+            meta = {m.name: dict(m.metadata) for m in make_reader(f).iter_metadata()}
+        assert float(meta["tactilecli.demo"]["action_noise_rad"]) == noise
+        ingest_demos([demos], tmp_path / f"ds{noise}")
+        d = open_demos(tmp_path / f"ds{noise}")
+        data[noise] = (np.asarray(d["action"]), np.asarray(d["qpos"]))
+    (a0, q0), (a1, q1) = data[0.0], data[0.02]
+    assert a0.shape == a1.shape  # the same plan, step for step
+    # the recorded actions stay the expert's targets: the free moves are planned, only the per-step
+    # IK of the upright carry starts from the arm's posture and follows it a little
+    diff = np.abs(a1 - a0)
+    assert np.median(diff) < 1e-5 and diff.max() < 0.02
+    # while the arm executed noisy targets: it strays from the clean run and from its own targets
+    assert np.abs(q1[:, :7] - q0[:, :7]).mean() > 0.004
+    lag0, lag1 = (np.abs(a[1:-1, :7] - q[2:, :7]).mean() for a, q in ((a0, q0), (a1, q1)))
+    assert lag1 > lag0 + 0.003
+    np.testing.assert_array_equal(a0[:, 7], a1[:, 7])  # the gripper is left alone
+
+
 def test_record_errors(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match="--episodes 0"):
         record_demos("pour", tmp_path, episodes=0)
@@ -164,6 +192,10 @@ def test_record_errors(tmp_path: Path) -> None:
     f.write_text("")
     with pytest.raises(ConfigError, match="not a folder"):
         record_demos("pour", f, episodes=1)
+    for bad in (-0.01, 0.5):
+        with pytest.raises(ConfigError, match=f"--action-noise {bad}: expected a joint-target noise std between 0 "
+                                              "and 0.1 rad"):
+            record_demos("pour", tmp_path / "d", episodes=1, action_noise_rad=bad)
 
 
 def test_cli_error_paths(tmp_path: Path) -> None:
@@ -176,6 +208,9 @@ def test_cli_error_paths(tmp_path: Path) -> None:
     assert r.exit_code == 1 and "--episodes '0': expected an integer >= 1" in r.output
     r = runner.invoke(app, ["world", "demos", "pour", "--objects", "odd", "--out", str(tmp_path / "d")])
     assert r.exit_code == 1 and "--objects 'odd'" in r.output
+    r = runner.invoke(app, ["world", "demos", "pour", "--action-noise", "0.5", "--out", str(tmp_path / "d")])
+    assert r.exit_code == 1 and "--action-noise 0.5: expected a joint-target noise std" in r.output
+    assert not (tmp_path / "d").exists()  # checked before anything is written
     r = runner.invoke(app, ["ingest-demos", str(tmp_path / "nothing"), "--out", str(tmp_path / "o")])
     assert r.exit_code == 1 and "no such file or folder" in r.output
 
