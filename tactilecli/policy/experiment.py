@@ -136,11 +136,8 @@ def representation_of(run: str | Path) -> dict[str, Any]:
     weights = path / "model.safetensors"
     digest = None
     if weights.is_file():
-        h = hashlib.sha256()
         with weights.open("rb") as fh:
-            for block in iter(lambda: fh.read(1 << 20), b""):
-                h.update(block)
-        digest = h.hexdigest()
+            digest = hashlib.file_digest(fh, "sha256").hexdigest()
     return {"run": str(path), "preset": cfg.get("preset"), "seed": cfg.get("seed"),
             "head": (cfg.get("model") or {}).get("head"), "dataset": (cfg.get("data") or {}).get("dataset"),
             "weights_sha256": digest}
