@@ -37,10 +37,11 @@ lint: venv
 
 # The hardware tests run franky-sim's 1 kHz loop in real time: they get a pytest call of their
 # own, without parallel workers, after the rest (docs/hardware.md, section 7). Both calls run
-# and the target fails if either failed.
+# and the target fails if either failed. Each lists its slowest tests (--durations), so that a
+# suite that grows shows where.
 test: lint
-	@$(PY) -m pytest -n $(JOBS) --dist loadgroup -q --ignore=tests/hardware; rest=$$?; \
-	  $(PY) -m pytest -q -p no:xdist tests/hardware; hw=$$?; \
+	@$(PY) -m pytest -n $(JOBS) --dist loadgroup -q --durations=20 --ignore=tests/hardware; rest=$$?; \
+	  $(PY) -m pytest -q -p no:xdist --durations=10 tests/hardware; hw=$$?; \
 	  test $$rest -eq 0 -a $$hw -eq 0
 
 bench: venv

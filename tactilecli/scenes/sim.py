@@ -52,6 +52,12 @@ def _region_under(xy: np.ndarray) -> str:
     return region_of(xy, margin=0.03)
 
 
+def _knob_of(pos: np.ndarray, rot: np.ndarray) -> np.ndarray:
+    """World position (3,) of the tray knob of a box whose body pose is ``pos``, ``rot``."""
+    hx, _, hz = BOX_SIZE
+    return pos + rot @ np.array([-hx - 0.022, 0.0, hz - 0.004])
+
+
 def retained_fraction(theta: float, *, radius: float, height: float) -> float:
     """Fraction of a cylinder's volume below its rim when tilted by ``theta`` rad from upright.
 
@@ -452,18 +458,17 @@ class SceneSim:
 
     def knob_position(self, i: int) -> np.ndarray:
         """World position (3,) of box ``i``'s tray knob."""
-        pos, rot = self.object_pose(i)
-        hx, _, hz = BOX_SIZE
-        return pos + rot @ np.array([-hx - 0.022, 0.0, hz - 0.004])
+        return _knob_of(*self.object_pose(i))
 
-    def _near_object(self, tcp: np.ndarray) -> int:
-        """The object nearest the TCP within NEAR_OBJECT_M of its surface (a box: of its knob), or -1."""
+    def _near_object(self, tcp: np.ndarray, poses: list[tuple[np.ndarray, np.ndarray]]) -> int:
+        """The object nearest the TCP within NEAR_OBJECT_M of its surface (a box: of its knob), or
+        -1; ``poses`` are the objects' :meth:`object_pose`."""
         best, best_d = -1, NEAR_OBJECT_M
         for i, spec in enumerate(self.specs):
+            pos, rot = poses[i]
             if spec.shape == "box":
-                d = float(np.linalg.norm(tcp - self.knob_position(i)))
+                d = float(np.linalg.norm(tcp - _knob_of(pos, rot)))
             else:
-                pos, rot = self.object_pose(i)
                 rel = tcp - pos
                 along = float(rel @ rot[:, 2])
                 radial = float(np.linalg.norm(rel - along * rot[:, 2]))
@@ -482,17 +487,18 @@ class SceneSim:
         # below the last close: a pre-shaping on air followed by the real close gives two).
         if w < (self._w_close if self._closed else self._w_high) - ATTEMPT_WIDTH_STEP_M:
             self._closed, self._w_low, self._w_close = True, w, w
-            i = self._near_object(tcp)
+            poses = [self.object_pose(j) for j in range(len(self.specs))]
+            i = self._near_object(tcp, poses)
             kind = "knob" if i >= 0 and self.specs[i].shape == "box" else self._approach_kind()
             offsets, tilts = [], []
-            for j, spec in enumerate(self.specs):
-                ref = self.knob_position(j) if spec.shape == "box" else self.object_pose(j)[0]
+            for spec, (pos, orot) in zip(self.specs, poses, strict=True):
+                ref = _knob_of(pos, orot) if spec.shape == "box" else pos
                 offsets.append([round(float(v), 4) for v in tcp - ref])
-                tilts.append(round(float(np.degrees(self.tilt(j))), 1))
+                tilts.append(round(float(np.degrees(np.arccos(np.clip(orot[2, 2], -1.0, 1.0)))), 1))
             att.events.append({"event": "close", "t_s": round(self.t_s, 4), "object": i, "kind": kind,
                                "tcp": [round(float(v), 4) for v in tcp], "offsets": offsets, "tilts_deg": tilts})
             if i >= 0 and self.specs[i].shape != "box":
-                pos, orot = self.object_pose(i)
+                pos, orot = poses[i]
                 self._close_ref = (i, rot.T @ (pos - tcp), rot.T @ orot[:, 2])
             return
         if not self._closed:

@@ -481,7 +481,7 @@ class FrankyRobot:
         :data:`HAND_SLACK_S`; it stays pending for ``stop`` if interrupted or given up."""
         timeout_s = abs(travel_m) / max(speed_m_s, 1e-3) + HAND_SLACK_S
         self._hand_pending = fut
-        if not self._idle(pub, timeout_s, until=lambda: bool(fut.wait(0.0))):
+        if not self._idle(pub, timeout_s, until=lambda _state: bool(fut.wait(0.0))):
             raise DriverError(f"{what}: the Franka Hand did not finish the {command} within {timeout_s:.1f} s "
                               f"(hand stopped); is the hand connected and not blocked?")
         self._hand_pending = None
@@ -727,7 +727,7 @@ class FrankyRobot:
             self._recover(what)
         self._idle(pub, settle_s)
         self._idle(pub, REST_WAIT_S,
-                   until=lambda: float(np.max(np.abs(np.asarray(robot.state.dq, np.float64)))) < REST_DQ_RAD_S)
+                   until=lambda state: float(np.max(np.abs(np.asarray(state.dq, np.float64)))) < REST_DQ_RAD_S)
         return make()
 
     def _end_motion(self) -> None:
@@ -747,16 +747,18 @@ class FrankyRobot:
             except Exception:
                 return  # a stopped motion may end with an exception: it has ended
 
-    def _idle(self, pub: _Publisher, duration_s: float, until: Callable[[], bool] | None = None) -> bool:
-        """Publish the robot state while nothing moves the arm, until ``until()`` holds (True) or
-        for ``duration_s`` (False when ``until`` was given and did not hold by then)."""
+    def _idle(self, pub: _Publisher, duration_s: float, until: Callable[[Any], bool] | None = None) -> bool:
+        """Publish the robot state while nothing moves the arm, until ``until(state)`` holds for
+        the state just published (True) or for ``duration_s`` (False when ``until`` was given and
+        did not hold by then). Each loop reads ``robot.state`` once."""
         robot = self._robot
         deadline = time.monotonic() + duration_s
         while True:
             self._ctrl_c.check()
             self._watchdog.beat("Robot.state")
-            pub.feed([robot.state])
-            if until is not None and until():
+            state = robot.state
+            pub.feed([state])
+            if until is not None and until(state):
                 return True
             if time.monotonic() >= deadline:
                 return until is None
