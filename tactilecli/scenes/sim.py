@@ -58,6 +58,11 @@ def _knob_of(pos: np.ndarray, rot: np.ndarray) -> np.ndarray:
     return pos + rot @ np.array([-hx - 0.022, 0.0, hz - 0.004])
 
 
+def _tilt_of(rot: np.ndarray) -> float:
+    """Angle [rad] between the axis of a body whose rotation is ``rot`` and the vertical."""
+    return float(np.arccos(np.clip(rot[2, 2], -1.0, 1.0)))
+
+
 def retained_fraction(theta: float, *, radius: float, height: float) -> float:
     """Fraction of a cylinder's volume below its rim when tilted by ``theta`` rad from upright.
 
@@ -253,8 +258,7 @@ class SceneSim:
 
     def tilt(self, i: int) -> float:
         """Angle between object ``i``'s axis and the vertical [rad]."""
-        _, rot = self.object_pose(i)
-        return float(np.arccos(np.clip(rot[2, 2], -1.0, 1.0)))
+        return _tilt_of(self.object_pose(i)[1])
 
     def tcp_pose(self) -> tuple[np.ndarray, np.ndarray]:
         return self.data.site_xpos[self.tcp].copy(), self.data.site_xmat[self.tcp].reshape(3, 3).copy()
@@ -494,7 +498,7 @@ class SceneSim:
             for spec, (pos, orot) in zip(self.specs, poses, strict=True):
                 ref = _knob_of(pos, orot) if spec.shape == "box" else pos
                 offsets.append([round(float(v), 4) for v in tcp - ref])
-                tilts.append(round(float(np.degrees(np.arccos(np.clip(orot[2, 2], -1.0, 1.0)))), 1))
+                tilts.append(round(float(np.degrees(_tilt_of(orot))), 1))
             att.events.append({"event": "close", "t_s": round(self.t_s, 4), "object": i, "kind": kind,
                                "tcp": [round(float(v), 4) for v in tcp], "offsets": offsets, "tilts_deg": tilts})
             if i >= 0 and self.specs[i].shape != "box":
