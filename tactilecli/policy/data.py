@@ -46,13 +46,17 @@ class DemoSet:
     mel: np.ndarray
     target: np.ndarray | None = None  # float32 (S, 3) per-step target object centre (m), when ingested
     tcp: np.ndarray | None = None  # float32 (S, 9) TCP pose from forward kinematics, see with_tcp()
+    action_tcp: np.ndarray | None = None  # float32 (S, 9) TCP pose of each action's joint targets
 
-    def with_tcp(self) -> DemoSet:
-        """Compute the TCP pose of every step from the joints (``tcp``: float32 (S, 9)), once."""
+    def with_tcp(self, *, actions: bool = False) -> DemoSet:
+        """Compute the TCP pose of every step from the joints (``tcp``: float32 (S, 9)), and with
+        ``actions`` that of every action's joint targets (``action_tcp``), once."""
+        from tactilecli.scenes.kinematics import tcp_features
+
         if self.tcp is None:
-            from tactilecli.scenes.kinematics import tcp_features
-
             self.tcp = tcp_features(np.asarray(self.qpos))
+        if actions and self.action_tcp is None:
+            self.action_tcp = tcp_features(np.asarray(self.action))
         return self
 
     @property
@@ -150,14 +154,22 @@ def split_segments(demos: DemoSet, val_fraction: float, seed: int, *,
 
 
 class DemoSampler:
-    """Step indices of some segments, and batch assembly for a chunk size."""
+    """Step indices of some segments, and batch assembly for a chunk size.
+
+    ``tcp_action`` (``model.tcp_action``): each action row is the 8 joint/gripper targets followed
+    by the TCP pose of the joint targets (9), its position relative to the segment's object
+    (``object_frame``, the position the context gives the policy) or in the base frame."""
 
     def __init__(self, demos: DemoSet, segment_ids: np.ndarray, chunk_size: int, *, images: bool = True,
-                 mel: bool = True) -> None:
+                 mel: bool = True, tcp_action: bool = False, object_frame: bool = True) -> None:
         self.demos = demos
         self.chunk_size = chunk_size
         self.images = images
         self.mel = mel
+        self.tcp_action = tcp_action
+        if tcp_action:
+            demos.with_tcp(actions=True)
+            self._origin = demos.object_xyz() if object_frame else np.zeros((len(demos.segments), 3), np.float32)
         seg = demos.segments
         firsts = seg["first_step"].to_numpy(np.int64)
         lens = seg["n_steps"].to_numpy(np.int64)
@@ -172,6 +184,16 @@ class DemoSampler:
 
     def __len__(self) -> int:
         return int(self.steps.shape[0])
+
+    def actions(self, steps: np.ndarray, owners: np.ndarray) -> np.ndarray:
+        """float32 (N, action_dim): the action rows of demo ``steps`` of segments ``owners``."""
+        a = np.asarray(self.demos.action[steps], np.float32)
+        if not self.tcp_action:
+            return a
+        assert self.demos.action_tcp is not None  # with_tcp(actions=True) in __init__
+        pose = np.array(self.demos.action_tcp[steps], np.float32)
+        pose[:, :3] -= self._origin[owners]
+        return np.concatenate([a, pose], axis=1)
 
     def gather(self, rows: np.ndarray, mel_lag: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """Raw arrays for sample rows (indices into ``self.steps``); sorted reads from the memmaps.
@@ -189,7 +211,7 @@ class DemoSampler:
         s_sorted = step[order]
         out = {
             QPOS: np.asarray(d.qpos[step], np.float32),
-            ACTION: np.asarray(d.action[idx.ravel()], np.float32).reshape(len(rows), self.chunk_size, -1),
+            ACTION: self.actions(idx.ravel(), np.repeat(owner, self.chunk_size)).reshape(len(rows), self.chunk_size, -1),
             ACTION_IS_PAD: pad,
             SEGMENT: owner,
         }

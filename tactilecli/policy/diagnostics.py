@@ -52,8 +52,6 @@ def position_follow(run: str | Path, dataset: str | Path, *, shift_m: float = 0.
         raise ConfigError(f"shift_m={shift_m}: expected a positive distance in metres")
     if segments < 1 or any(int(k) < 0 for k in steps):
         raise ConfigError(f"segments={segments}, steps={list(steps)}: expected at least one segment and offsets >= 0")
-    from tactilecli.scenes.kinematics import tcp_features
-
     policy = load_policy(run)
     cfg = policy.config
     if cfg.model.obs != "state":
@@ -84,7 +82,7 @@ def position_follow(run: str | Path, dataset: str | Path, *, shift_m: float = 0.
                 p[a] += sign * shift_m
                 runner.reset(context, p)
                 chunk = runner.norm.unscale(ACTION, runner.predict_chunk(obs))
-                ends.append(float(tcp_features(chunk[-1:, :7])[0, a]))
+                ends.append(float(runner.tcp_targets(chunk[-1:])[0, a]))
             gains.append(round((ends[1] - ends[0]) / (2 * shift_m), 4))
         out["steps"][str(k)] = {"gains": gains, "mean": round(float(np.mean(gains)), 4) if gains else None}
     return out
@@ -115,7 +113,8 @@ def mel_reliance(run: str | Path, dataset: str | Path, *, lags: Sequence[int] = 
     train_ids, val_ids = split_segments(demos, cfg.train.val_fraction, cfg.seed,
                                         include_failed=cfg.train.include_failed)
     ids = val_ids if len(val_ids) else np.r_[train_ids, val_ids]
-    sampler = DemoSampler(demos, ids, cfg.model.chunk_size, images=vision, mel=True)
+    sampler = DemoSampler(demos, ids, cfg.model.chunk_size, images=vision, mel=True,
+                          tcp_action=cfg.model.tcp_action, object_frame=cfg.model.use_position)
     if len(sampler) == 0:
         raise ConfigError(f"{dataset}: no demonstration step to measure")
     rng = np.random.default_rng(seed)

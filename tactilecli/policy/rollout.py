@@ -236,6 +236,10 @@ def evaluate_policy(
         "eps": eps, "trials": trials, "strips": strip_paths,
         "chunk_ms": {"mean": float(np.mean(times)) if times else None,
                      "p95": float(np.percentile(times, 95)) if times else None, "n": len(times)},
+        **({"ik_ms": {"mean": float(np.mean(runner.ik_times_ms)), "p95": float(np.percentile(runner.ik_times_ms, 95)),
+                      "n": len(runner.ik_times_ms)},
+            "ik_error_mm": {"p95": float(np.percentile(runner.ik_errors_m, 95) * 1000),
+                            "max": float(np.max(runner.ik_errors_m) * 1000)}} if runner.ik_times_ms else {}),
         "time_s": round(time.perf_counter() - t0, 3),
     }
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -12,6 +12,11 @@ target, the home pose). A newly predicted chunk whose executed part holds still 
 ``idle_tolerance`` in the [-1, 1] scaled units) at the current joint state (within twice that)
 is *idle*: the object is done and a multi-object rollout moves to the next object. Short pauses
 inside a segment (a few steps while the gripper closes) do not fill the 32 executed steps.
+
+Object-frame actions (``model.tcp_action``): an action row also holds the TCP pose of its joint
+targets, the position relative to the object's context position. The runner executes that pose:
+IK from the row's own joint targets (seed and null-space target, so the posture family is the
+one the policy predicted), the gripper width as predicted. ``ik_times_ms`` records each solve.
 """
 
 from __future__ import annotations
@@ -45,7 +50,10 @@ class PolicyRunner:
         self.vision = self.cfg.obs == "vision"
         idle = policy.doc.get("idle_action") if isinstance(getattr(policy, "doc", None), dict) else None
         self.idle_action = np.asarray(idle, np.float32) if idle is not None else None
+        self.tcp_action = bool(getattr(self.cfg, "tcp_action", False))
         self.chunk_times_ms: list[float] = []
+        self.ik_times_ms: list[float] = []
+        self.ik_errors_m: list[float] = []
         self.reset(np.zeros(self.cfg.context_dim, np.float32), np.zeros(3, np.float32))
 
     def reset(self, context: np.ndarray, xyz: np.ndarray) -> None:
@@ -88,6 +96,36 @@ class PolicyRunner:
         self.chunk_times_ms.append((time.perf_counter() - t0) * 1000.0)
         return out
 
+    def tcp_targets(self, chunk: np.ndarray) -> np.ndarray:
+        """(C, 3) TCP positions in the base frame (m) that an unscaled chunk commands: its TCP part
+        with ``model.tcp_action`` (plus the object position in the object frame), else the
+        forward kinematics of its joint targets."""
+        if not self.tcp_action:
+            from tactilecli.scenes.kinematics import tcp_features
+
+            return tcp_features(chunk[:, :7])[:, :3]
+        origin = self._xyz[0] if self.cfg.use_position else np.zeros(3, np.float32)
+        return np.asarray(chunk[:, 8:11], np.float32) + origin
+
+    def _execute(self, row: np.ndarray) -> np.ndarray:
+        """The (8,) joint + gripper action that carries out one unscaled action row."""
+        if not self.tcp_action:
+            return row
+        from tactilecli.scenes.kinematics import rotation_from_columns, tcp_ik
+
+        t0 = time.perf_counter()
+        pos = self.tcp_targets(row[None])[0]
+        q, err = tcp_ik(pos, rotation_from_columns(row[11:17]), row[:7])
+        self.ik_times_ms.append((time.perf_counter() - t0) * 1000.0)
+        self.ik_errors_m.append(err)
+        return np.concatenate([q, row[7:8]]).astype(np.float32)
+
+    def _scaled_joints(self, rows: np.ndarray) -> np.ndarray:
+        """(N, 8) joint targets + gripper width of action-like rows (N, >= 8), scaled as actions."""
+        rows = np.asarray(rows, np.float32)[:, :8]
+        width = self.cfg.action_dim
+        return self.norm.scale(ACTION, np.pad(rows, ((0, 0), (0, width - 8))))[:, :8]
+
     def _is_idle(self, chunk: np.ndarray, obs: Any) -> bool:
         """Idle: the first ``idle_window`` steps of the chunk (at least the executed part) hold still
         (spread < tolerance) at the current state (within 2x tolerance, which allows for the
@@ -95,14 +133,14 @@ class PolicyRunner:
         demonstrated segments end in (within max(0.1, 3x tolerance) scaled: a pause mid-task, e.g.
         while pouring, is not the end)."""
         n = min(self.cfg.chunk_size, max(self.cfg.n_action_steps, self.cfg.idle_window))
-        a = self.norm.scale(ACTION, chunk[:n])
-        q = self.norm.scale(ACTION, np.asarray(obs.qpos, np.float32).reshape(1, -1))
+        a = self._scaled_joints(chunk[:n])
+        q = self._scaled_joints(np.asarray(obs.qpos, np.float32).reshape(1, -1))
         still = float(np.ptp(a, axis=0).max()) < self.idle_tolerance
         if not (still and float(np.abs(a - q).max()) < 2 * self.idle_tolerance):
             return False
         if self.idle_action is None:
             return True
-        home = self.norm.scale(ACTION, self.idle_action.reshape(1, -1))
+        home = self._scaled_joints(self.idle_action.reshape(1, -1))
         return float(np.abs(a[:, :7] - home[:, :7]).max()) < max(0.1, 3 * self.idle_tolerance)
 
     def act(self, obs: Any) -> np.ndarray:
@@ -118,11 +156,11 @@ class PolicyRunner:
             if self._is_idle(self.norm.unscale(ACTION, scaled), obs):
                 self.idle = True
             self._t += 1
-            return action
+            return self._execute(action)
         if not self._queue:
             chunk = self.norm.unscale(ACTION, self.predict_chunk(obs))
             if self._is_idle(chunk, obs):
                 self.idle = True
             self._queue.extend(chunk[: self.cfg.n_action_steps])
         self._t += 1
-        return self._queue.popleft()
+        return self._execute(self._queue.popleft())

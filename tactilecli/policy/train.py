@@ -51,7 +51,7 @@ def _fit_normalizer(demos: DemoSet, sampler: DemoSampler, seg_ids: np.ndarray, s
     steps = sampler.steps
     rng = np.random.default_rng(seed)
     mel_rows = np.sort(rng.choice(steps, size=min(256, len(steps)), replace=False))
-    arrays = {QPOS: np.asarray(demos.qpos[steps]), ACTION: np.asarray(demos.action[steps]),
+    arrays = {QPOS: np.asarray(demos.qpos[steps]), ACTION: sampler.actions(steps, sampler.owner),
               OBJECT_XYZ: demos.object_xyz()[seg_ids]}
     if demos.tcp is not None:
         arrays[TCP] = np.asarray(demos.tcp[steps])
@@ -86,7 +86,8 @@ def _validate(model: ContextACT, sampler: DemoSampler, provider: ContextProvider
 
     ``val_l1``: mean L1 in scaled units (the training loss's term); ``val_joint_rad`` and
     ``val_gripper_mm``: the same errors in physical units, over the whole chunk and over the
-    part a rollout executes (``*_exec``: the first ``n_action_steps``).
+    part a rollout executes (``*_exec``: the first ``n_action_steps``); with ``model.tcp_action``
+    also ``val_tcp_mm``, the error of the predicted TCP position (over the whole chunk).
     """
     if len(sampler) == 0:
         return None
@@ -113,9 +114,12 @@ def _validate(model: ContextACT, sampler: DemoSampler, provider: ContextProvider
     model.train()
     mean = err_sum / cnt.clamp(min=1.0).unsqueeze(-1)  # scaled units, per dim
     phys = mean * half.to(torch.float64)
-    return {"val_l1": float(mean[0].mean()),
-            "val_joint_rad": float(phys[0, :7].mean()), "val_gripper_mm": float(phys[0, 7] * 1000),
-            "val_joint_rad_exec": float(phys[1, :7].mean()), "val_gripper_mm_exec": float(phys[1, 7] * 1000)}
+    doc = {"val_l1": float(mean[0].mean()),
+           "val_joint_rad": float(phys[0, :7].mean()), "val_gripper_mm": float(phys[0, 7] * 1000),
+           "val_joint_rad_exec": float(phys[1, :7].mean()), "val_gripper_mm_exec": float(phys[1, 7] * 1000)}
+    if cfg.model.tcp_action:
+        doc["val_tcp_mm"] = float(phys[0, 8:11].mean() * 1000)
+    return doc
 
 
 def train_policy(
@@ -175,8 +179,9 @@ def train_policy(
     vision = cfg.model.obs == "vision"
     if not vision:
         demos.with_tcp()
-    train_s = DemoSampler(demos, train_ids, chunk, images=vision, mel=cfg.model.use_vibro)
-    val_s = DemoSampler(demos, val_ids, chunk, images=vision, mel=cfg.model.use_vibro)
+    frame = {"tcp_action": cfg.model.tcp_action, "object_frame": cfg.model.use_position}
+    train_s = DemoSampler(demos, train_ids, chunk, images=vision, mel=cfg.model.use_vibro, **frame)
+    val_s = DemoSampler(demos, val_ids, chunk, images=vision, mel=cfg.model.use_vibro, **frame)
     if len(train_s) < tcfg.batch_size:
         raise ModelError(
             f"{demos.path}: {len(train_s)} training steps: expected at least one batch of --batch-size {tcfg.batch_size}"

@@ -33,6 +33,7 @@ import numpy as np
 from tactilecli.errors import ConfigError
 from tactilecli.scenes._spec import FRICTION, SceneObjectSpec
 from tactilecli.scenes.build import BOX_SIZE, HOME_Q, build_scene_xml
+from tactilecli.scenes.kinematics import dls_ik
 from tactilecli.scenes.layout import SINK, region_of
 
 __all__ = ["ATTEMPT_WIDTH_STEP_M", "Attempts", "ContactEvent", "GraspState", "SceneSim", "retained_fraction"]
@@ -597,33 +598,8 @@ class SceneSim:
 
         Damped least squares from ``q0``; returns (q, error) with error = position error [m] + 0.05 m/rad x orientation error.
         """
-        m = self.model
-        dd = scratch if scratch is not None else mujoco.MjData(m)
+        dd = scratch if scratch is not None else mujoco.MjData(self.model)
         dd.qpos[:] = self.data.qpos
-        q = np.asarray(q0, dtype=float).copy()
-        jacp = np.zeros((3, m.nv))
-        jacr = np.zeros((3, m.nv))
-        err_p = np.inf
-        rest_q = np.asarray(HOME_Q if rest is None else rest, dtype=float)
-        for _ in range(iters):
-            dd.qpos[self._arm_q] = q
-            mujoco.mj_kinematics(m, dd)
-            mujoco.mj_comPos(m, dd)
-            cur_p = dd.site_xpos[self.tcp]
-            cur_r = dd.site_xmat[self.tcp].reshape(3, 3)
-            e_p = pos - cur_p
-            e_r = 0.5 * np.cross(cur_r.T, rot.T).sum(axis=0)
-            err_p = float(np.linalg.norm(e_p)) + 0.05 * float(np.linalg.norm(e_r))
-            if err_p < 5e-4:
-                break
-            mujoco.mj_jacSite(m, dd, jacp, jacr, self.tcp)
-            jac = np.vstack([jacp[:, self._arm_v], jacr[:, self._arm_v]])
-            err = np.concatenate([e_p, e_r])
-            inv = np.linalg.solve(jac @ jac.T + 0.0025 * np.eye(6), np.column_stack([err, jac]))
-            dq = jac.T @ inv[:, 0]
-            # Pull towards the rest posture in the (damped) null space.
-            null = np.eye(7) - jac.T @ inv[:, 1:]
-            dq += null @ (0.05 * (rest_q - q))
-            q = np.clip(q + np.clip(dq, -0.3, 0.3), self.jnt_range[:, 0] + 1e-3, self.jnt_range[:, 1] - 1e-3)
-        return q, err_p
+        return dls_ik(self.model, dd, self._arm_q, self._arm_v, self.tcp, self.jnt_range, np.asarray(pos, dtype=float),
+                      np.asarray(rot, dtype=float), q0, HOME_Q if rest is None else rest, iters=iters)
 

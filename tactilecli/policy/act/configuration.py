@@ -105,6 +105,13 @@ class ACTConfig:
             hand-to-object offset a grasp must close is an input rather than a difference the
             network has to learn from two differently scaled encodings. Needs a position (off for
             the ``no-position`` context).
+        tcp_action: ``state`` observation only: each predicted action also carries the TCP pose of
+            its joint targets (forward kinematics): its position relative to the context's object
+            position (in the base frame without a position, context ``no-position``) and two
+            rotation columns; ``action_dim`` becomes 8 + 9. A rollout executes the TCP pose, solved
+            by IK from the predicted joints (which keep the posture family): the grasp is aimed
+            in the object's frame instead of through the joints' nonlinear map (docs/policy.md,
+            "Object-frame actions").
         chunk_size: actions predicted per query (15 Hz control).
         n_action_steps: actions of a chunk executed before the next query; <= ``chunk_size``.
         temporal_ensemble_coeff: ACT's m in w_i = exp(-m i) (query every step and average the
@@ -148,6 +155,7 @@ class ACTConfig:
     obs: str = "vision"
     tcp_dim: int = 9
     relative_position: bool = False
+    tcp_action: bool = False
     # chunking and execution (15 Hz control)
     chunk_size: int = 64
     n_action_steps: int = 32
@@ -193,6 +201,12 @@ class ACTConfig:
             raise ConfigError(f"model.obs={self.obs!r}: expected 'vision' or 'state'")
         if self.relative_position and self.obs != "state":
             raise ConfigError("model.relative_position applies to model.obs 'state' only (a vision policy sees the object)")
+        if self.tcp_action and self.obs != "state":
+            raise ConfigError("model.tcp_action applies to model.obs 'state' only")
+        want = 8 + (self.tcp_dim if self.tcp_action else 0)
+        if self.action_dim != want:
+            raise ConfigError(f"model.action_dim={self.action_dim}: expected {want} (8 = 7 joints + gripper"
+                              f"{', + 9 TCP pose with model.tcp_action' if self.tcp_action else ''})")
         for name in ("tcp_dim", "ensemble_window", "idle_window"):
             _positive(f"model.{name}", getattr(self, name))
         if self.context_dim < 0:
@@ -425,4 +439,6 @@ def preset_config(
     spec["model"]["use_position"] = kind.uses_position
     if not kind.uses_position:  # the offset to the object would give the position away
         spec["model"]["relative_position"] = False
+    if spec["model"].get("tcp_action"):
+        spec["model"]["action_dim"] = 8 + int(spec["model"].get("tcp_dim", 9))
     return from_dict(PolicyConfig, {"context": kind, "preset": preset, "seed": seed, **spec})
