@@ -25,6 +25,11 @@ preset's widths on a 2 x 64 x 139 window): ours (channels-last input when traini
 NHWC convolutions; the default layout at inference) beside the same weights on the default
 NCHW layout throughout, a batch-1 forward (inference) and a batch-64 forward + backward
 (training), with the multiply-accumulates per window.
+``--ik`` times what a ``model.tcp_action`` rollout adds per executed action: the IK of the
+predicted TCP pose seeded at the predicted joints (ours, ``tcp_ik``, at most 30 iterations),
+beside a cold solve from the home posture as the scripted expert's free moves do (200
+iterations), for predicted joints whose TCP is 0.5, 2 and 5 cm off the predicted pose; with the
+residuals and the joint distance from the seed (the posture family kept or not).
 """
 
 from __future__ import annotations
@@ -155,6 +160,8 @@ def main() -> None:
                    help="only the chunk inference of --obs state beside the vision presets (seconds)")
     p.add_argument("--mel-cnn", action="store_true",
                    help="only the vibrotactile token's CNN: channels-last (ours) against NCHW, inference and training")
+    p.add_argument("--ik", action="store_true",
+                   help="only the IK a model.tcp_action rollout runs per action: warm-seeded (ours) against cold")
     p.add_argument("--out", type=Path, default=None, help="also write the JSON document to this file")
     p.add_argument("--threads", type=int, default=2,
                    help="torch threads (2: as LeRobot's reference figures; 1: process CPU time is the compute; with 2 on a busy machine "
@@ -165,6 +172,11 @@ def main() -> None:
     t0 = time.time()
     if a.mel_cnn:
         doc = _mel_cnn(reps * 4)
+        doc["time_s"] = round(time.time() - t0, 1)
+        _emit(doc, a.out)
+        return
+    if a.ik:
+        doc = _ik(reps * 8)
         doc["time_s"] = round(time.time() - t0, 1)
         _emit(doc, a.out)
         return
@@ -243,6 +255,43 @@ def bench_tcp(reps: int) -> dict:
             times.append((time.perf_counter() - t0) * 1000)
         out[name] = {"wall_ms_median": round(statistics.median(times), 3), "wall_ms_min": round(min(times), 3)}
     return out
+
+
+def _ik(reps: int) -> dict:
+    """IK per executed action of a ``tcp_action`` rollout: warm (ours) against cold."""
+    import numpy as np
+
+    from tactilecli.scenes.build import HOME_Q
+    from tactilecli.scenes.kinematics import rotation_from_columns, tcp_features, tcp_ik
+
+    rng = np.random.default_rng(0)
+    # grasp-like postures: home turned and bent a little (the hand over the table, pointing down)
+    qs = np.asarray(HOME_Q)[None] + rng.uniform(-0.3, 0.3, (reps, 7)) * np.array([2, 1, 1, 1, 0.5, 1, 1])
+    poses = tcp_features(qs)
+    out: dict = {}
+    for off_cm in (0.5, 2.0, 5.0):
+        rows = {}
+        for name, seed_of, iters in (("ours_warm_seed", lambda q: q, 30),
+                                      ("cold_from_home", lambda q: np.asarray(HOME_Q), 200)):
+            times, errs, moved = [], [], []
+            for k in range(reps):
+                d = rng.normal(size=3)
+                goal = poses[k, :3] + d / np.linalg.norm(d) * off_cm / 100
+                rot = rotation_from_columns(poses[k, 3:])
+                t0 = time.perf_counter()
+                q, e = tcp_ik(goal, rot, seed_of(qs[k]), iters=iters)
+                times.append((time.perf_counter() - t0) * 1000)
+                errs.append(e * 1000)
+                moved.append(float(np.abs(q - qs[k]).max()))
+            rows[name] = {"wall_ms_median": round(statistics.median(times), 3), "wall_ms_max": round(max(times), 3),
+                          "error_mm_median": round(statistics.median(errs), 3), "error_mm_max": round(max(errs), 3),
+                          "joint_change_rad_max": round(max(moved), 3)}
+        rows["speedup_median"] = round(rows["cold_from_home"]["wall_ms_median"]
+                                       / max(rows["ours_warm_seed"]["wall_ms_median"], 1e-6), 1)
+        out[f"offset_{off_cm}cm"] = rows
+    return {"benchmark": "policy-tcp-ik", "reps": reps,
+            "machine": {"cpu": platform.processor() or platform.machine(), "loadavg": list(os.getloadavg())},
+            "ik": out}
 
 
 def _chunk_only(reps: int) -> dict:
