@@ -390,7 +390,9 @@ class SceneSim:
                 self._blocked.discard(i)
         if g.index >= 0:
             i = g.index
-            if width_cmd > self._object_width(i) + 0.004:
+            if width_cmd >= self._object_width(i):
+                # Fingers commanded open to the object's width or wider: no squeeze, no normal
+                # force; the hand let go. (A slip is a load above a positive grip's capacity.)
                 self._release("opened")
                 return
             cap, _ = self._capacity(i, g.kind, self._object_width(i) - width_cmd)

@@ -117,3 +117,31 @@ def test_the_nearest_close_says_where_the_hand_closed(rigid_liquid) -> None:
     idle.reset(placements=[placed(rigid_liquid)])
     idle.step(idle.sim.target)
     assert idle.result().per_object[0]["close"] is None  # never closed
+
+
+def test_a_gradual_open_is_a_release_not_a_slip(rigid_liquid) -> None:
+    """A policy opens the gripper over several steps (averaged chunks), not in one jump as the
+    expert does: the fingers pass through the widths between squeezing and clear. Once the
+    command reaches the object's width there is no squeeze, and the hand has let go: "opened",
+    over the region under the hand, never a "slip" of a grip with no normal force."""
+    from tactilecli.scenes.expert import Expert
+
+    original = Expert.grip
+
+    def gradual(self, width, steps=None):
+        if width > self.width + 1e-6:  # opening: 1 mm a step up to the goal
+            while self.width < width - 1e-6:
+                self.width = min(width, self.width + 0.001)
+                yield self._action()
+        yield from original(self, width, steps)
+
+    Expert.grip = gradual  # type: ignore[method-assign]
+    try:
+        env, res = _run("rearrange", [placed(rigid_liquid)])
+    finally:
+        Expert.grip = original  # type: ignore[method-assign]
+    lets_go = [e for e in env.sim.grasp.history if e["event"] in ("opened", "slipped")]
+    assert [e["event"] for e in lets_go] == ["opened"], env.sim.grasp.history
+    obj = res.per_object[0]
+    assert obj["held_strategy"] == obj["executed_strategy"] == "top_liquid"
+    assert res.overall_success, obj
