@@ -158,15 +158,18 @@ class DemoSampler:
 
     ``tcp_action`` (``model.tcp_action``): each action row is the 8 joint/gripper targets followed
     by the TCP pose of the joint targets (9), its position relative to the segment's object
-    (``object_frame``, the position the context gives the policy) or in the base frame."""
+    (``object_frame``, the position the context gives the policy) or in the base frame; with
+    ``tcp_blend`` also the base-frame TCP position (3) after it (``model.tcp_blend``)."""
 
     def __init__(self, demos: DemoSet, segment_ids: np.ndarray, chunk_size: int, *, images: bool = True,
-                 mel: bool = True, tcp_action: bool = False, object_frame: bool = True) -> None:
+                 mel: bool = True, tcp_action: bool = False, object_frame: bool = True,
+                 tcp_blend: bool = False) -> None:
         self.demos = demos
         self.chunk_size = chunk_size
         self.images = images
         self.mel = mel
         self.tcp_action = tcp_action
+        self.tcp_blend = tcp_action and tcp_blend
         if tcp_action:
             demos.with_tcp(actions=True)
             self._origin = demos.object_xyz() if object_frame else np.zeros((len(demos.segments), 3), np.float32)
@@ -192,8 +195,9 @@ class DemoSampler:
             return a
         assert self.demos.action_tcp is not None  # with_tcp(actions=True) in __init__
         pose = np.array(self.demos.action_tcp[steps], np.float32)
+        base = pose[:, :3].copy()
         pose[:, :3] -= self._origin[owners]
-        return np.concatenate([a, pose], axis=1)
+        return np.concatenate([a, pose, base] if self.tcp_blend else [a, pose], axis=1)
 
     def gather(self, rows: np.ndarray, mel_lag: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """Raw arrays for sample rows (indices into ``self.steps``); sorted reads from the memmaps.

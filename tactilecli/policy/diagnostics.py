@@ -114,7 +114,8 @@ def mel_reliance(run: str | Path, dataset: str | Path, *, lags: Sequence[int] = 
                                         include_failed=cfg.train.include_failed)
     ids = val_ids if len(val_ids) else np.r_[train_ids, val_ids]
     sampler = DemoSampler(demos, ids, cfg.model.chunk_size, images=vision, mel=True,
-                          tcp_action=cfg.model.tcp_action, object_frame=cfg.model.use_position)
+                          tcp_action=cfg.model.tcp_action, object_frame=cfg.model.use_position,
+                          tcp_blend=cfg.model.tcp_blend)
     if len(sampler) == 0:
         raise ConfigError(f"{dataset}: no demonstration step to measure")
     rng = np.random.default_rng(seed)

@@ -16,7 +16,8 @@ inside a segment (a few steps while the gripper closes) do not fill the 32 execu
 Object-frame actions (``model.tcp_action``): an action row also holds the TCP pose of its joint
 targets, the position relative to the object's context position. The runner executes that pose:
 IK from the row's own joint targets (seed and null-space target, so the posture family is the
-one the policy predicted), the gripper width as predicted. ``ik_times_ms`` records each solve.
+one the policy predicted), the gripper width as predicted. With ``model.tcp_blend`` the position
+is the object-frame one near the object and the base-frame one far from it. ``ik_times_ms`` records each solve.
 """
 
 from __future__ import annotations
@@ -105,7 +106,14 @@ class PolicyRunner:
 
             return tcp_features(chunk[:, :7])[:, :3]
         origin = self._xyz[0] if self.cfg.use_position else np.zeros(3, np.float32)
-        return np.asarray(chunk[:, 8:11], np.float32) + origin
+        rel = np.asarray(chunk[:, 8:11], np.float32)
+        pos = rel + origin
+        if getattr(self.cfg, "tcp_blend", False):
+            # the object frame near the object, the base frame far from it (model.tcp_blend)
+            near, far = self.cfg.blend_near_m, self.cfg.blend_far_m
+            w = np.clip((far - np.linalg.norm(rel[:, :2], axis=1)) / (far - near), 0.0, 1.0)[:, None]
+            pos = w * pos + (1.0 - w) * np.asarray(chunk[:, 17:20], np.float32)
+        return pos
 
     def _execute(self, row: np.ndarray) -> np.ndarray:
         """The (8,) joint + gripper action that carries out one unscaled action row."""

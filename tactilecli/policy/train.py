@@ -179,7 +179,8 @@ def train_policy(
     vision = cfg.model.obs == "vision"
     if not vision:
         demos.with_tcp()
-    frame = {"tcp_action": cfg.model.tcp_action, "object_frame": cfg.model.use_position}
+    frame = {"tcp_action": cfg.model.tcp_action, "object_frame": cfg.model.use_position,
+             "tcp_blend": cfg.model.tcp_blend}
     train_s = DemoSampler(demos, train_ids, chunk, images=vision, mel=cfg.model.use_vibro, **frame)
     val_s = DemoSampler(demos, val_ids, chunk, images=vision, mel=cfg.model.use_vibro, **frame)
     if len(train_s) < tcfg.batch_size:

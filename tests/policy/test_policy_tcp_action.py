@@ -108,3 +108,46 @@ def test_training_and_rollout_execute_the_tcp_pose(tcp_run: Path, demoset: Path,
 
     follow = position_follow(tcp_run, demoset, steps=(0,), segments=2)
     assert len(follow["steps"]["0"]["gains"]) == 2
+
+
+def test_blend_config_and_sampler(demoset: Path) -> None:
+    cfg = preset_config("state", context="oracle", overrides={"model.tcp_action": True, "model.tcp_blend": True})
+    assert cfg.model.action_dim == 20
+    off = preset_config("state", context="no-position", overrides={"model.tcp_action": True, "model.tcp_blend": True})
+    assert not off.model.tcp_blend and off.model.action_dim == 17  # no object frame to blend with
+    with pytest.raises(ConfigError, match="tcp_blend=true needs model.tcp_action=true"):
+        preset_config("state", context="oracle", overrides={"model.tcp_blend": True})
+    with pytest.raises(ConfigError, match="expected 0 <= near < far"):
+        preset_config("state", context="oracle", overrides={"model.tcp_action": True, "model.tcp_blend": True,
+                                                             "model.blend_near_m": 0.3})
+    demos = open_demos(demoset)
+    ids = np.arange(len(demos.segments))
+    s = DemoSampler(demos, ids, 4, images=False, mel=False, tcp_action=True, tcp_blend=True)
+    got = s.gather(np.array([0, 7]))[ACTION]
+    assert got.shape == (2, 4, 20)
+    fk = tcp_features(got.reshape(-1, 20)[:, :8]).reshape(2, 4, 9)
+    np.testing.assert_allclose(got[..., 17:20], fk[..., :3], atol=1e-6)  # the base frame, appended
+
+
+def test_blend_run_executes_the_object_frame_near_and_the_base_frame_far(demoset: Path, tmp_path: Path) -> None:
+    run = tmp_path / "blend"
+    train_policy(demoset, run, context="oracle", obs="state",
+                 overrides={"model": {**TCP_SMALL["model"], "tcp_blend": True}, "train": SMALL["train"]})
+    policy = load_policy(run)
+    runner = PolicyRunner(policy)
+    xyz = np.array([0.5, 0.1, 0.05], np.float32)
+    runner.reset(np.zeros(policy.config.model.context_dim, np.float32), xyz)
+    rows = np.zeros((4, 20), np.float32)
+    rows[:, 17:20] = [0.3, -0.4, 0.3]  # the base-frame prediction
+    rows[0, 8:11] = [0.02, 0.0, 0.1]  # 2 cm from the object: the object frame
+    rows[1, 8:11] = [0.0, 0.5, 0.1]  # 50 cm away: the base frame
+    rows[2, 8:11] = [0.15, 0.0, 0.1]  # half way between 10 and 20 cm: the mean
+    rows[3, 8:11] = [0.0, 0.1, 0.0]  # at the near edge: still the object frame
+    got = runner.tcp_targets(rows)
+    np.testing.assert_allclose(got[0], xyz + rows[0, 8:11], atol=1e-6)
+    np.testing.assert_allclose(got[1], rows[1, 17:20], atol=1e-6)
+    np.testing.assert_allclose(got[2], 0.5 * (xyz + rows[2, 8:11]) + 0.5 * rows[2, 17:20], atol=1e-6)
+    np.testing.assert_allclose(got[3], xyz + rows[3, 8:11], atol=1e-6)
+    doc = evaluate_policy(run, "rearrange", episodes=1, objects="seen", max_steps_per_object=6, obs="state",
+                          env_factory=lambda task, **kw: DoubleEnv(task, workdir=tmp_path, **kw))
+    assert doc["ik_ms"]["n"] > 0

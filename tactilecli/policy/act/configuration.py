@@ -112,6 +112,14 @@ class ACTConfig:
             by IK from the predicted joints (which keep the posture family): the grasp is aimed
             in the object's frame instead of through the joints' nonlinear map (docs/policy.md,
             "Object-frame actions").
+        tcp_blend: with ``tcp_action``, each action also carries the TCP position in the base frame
+            (3 more values, ``action_dim`` 8 + 9 + 3), and a rollout executes a blend of the two
+            positions: the object frame while the predicted hand is within ``blend_near_m``
+            (horizontally) of the object's context position, the base frame beyond
+            ``blend_far_m``, linear between. The approach and grasp are aimed in the object's
+            frame, the places (fixed in the scene) in the base frame. Off without a position.
+        blend_near_m: see ``tcp_blend``.
+        blend_far_m: see ``tcp_blend``; > ``blend_near_m``.
         chunk_size: actions predicted per query (15 Hz control).
         n_action_steps: actions of a chunk executed before the next query; <= ``chunk_size``.
         temporal_ensemble_coeff: ACT's m in w_i = exp(-m i) (query every step and average the
@@ -156,6 +164,9 @@ class ACTConfig:
     tcp_dim: int = 9
     relative_position: bool = False
     tcp_action: bool = False
+    tcp_blend: bool = False
+    blend_near_m: float = 0.10
+    blend_far_m: float = 0.20
     # chunking and execution (15 Hz control)
     chunk_size: int = 64
     n_action_steps: int = 32
@@ -203,10 +214,16 @@ class ACTConfig:
             raise ConfigError("model.relative_position applies to model.obs 'state' only (a vision policy sees the object)")
         if self.tcp_action and self.obs != "state":
             raise ConfigError("model.tcp_action applies to model.obs 'state' only")
-        want = 8 + (self.tcp_dim if self.tcp_action else 0)
+        if self.tcp_blend and not self.tcp_action:
+            raise ConfigError("model.tcp_blend=true needs model.tcp_action=true (it blends the TCP positions)")
+        if self.tcp_blend and not (0 <= self.blend_near_m < self.blend_far_m):
+            raise ConfigError(f"model.blend_near_m={self.blend_near_m}, blend_far_m={self.blend_far_m}: "
+                              "expected 0 <= near < far (metres)")
+        want = 8 + (self.tcp_dim if self.tcp_action else 0) + (3 if self.tcp_blend else 0)
         if self.action_dim != want:
-            raise ConfigError(f"model.action_dim={self.action_dim}: expected {want} (8 = 7 joints + gripper"
-                              f"{', + 9 TCP pose with model.tcp_action' if self.tcp_action else ''})")
+            extra = ", + 9 TCP pose with model.tcp_action" if self.tcp_action else ""
+            extra += ", + 3 base-frame position with model.tcp_blend" if self.tcp_blend else ""
+            raise ConfigError(f"model.action_dim={self.action_dim}: expected {want} (8 = 7 joints + gripper{extra})")
         for name in ("tcp_dim", "ensemble_window", "idle_window"):
             _positive(f"model.{name}", getattr(self, name))
         if self.context_dim < 0:
@@ -439,6 +456,7 @@ def preset_config(
     spec["model"]["use_position"] = kind.uses_position
     if not kind.uses_position:  # the offset to the object would give the position away
         spec["model"]["relative_position"] = False
+        spec["model"]["tcp_blend"] = False  # no object frame to blend with
     if spec["model"].get("tcp_action"):
-        spec["model"]["action_dim"] = 8 + int(spec["model"].get("tcp_dim", 9))
+        spec["model"]["action_dim"] = 8 + int(spec["model"].get("tcp_dim", 9)) + 3 * bool(spec["model"].get("tcp_blend"))
     return from_dict(PolicyConfig, {"context": kind, "preset": preset, "seed": seed, **spec})
