@@ -603,5 +603,5 @@ class SceneSim:
         dd = scratch if scratch is not None else mujoco.MjData(self.model)
         dd.qpos[:] = self.data.qpos
         return dls_ik(self.model, dd, self._arm_q, self._arm_v, self.tcp, self.jnt_range, np.asarray(pos, dtype=float),
-                      np.asarray(rot, dtype=float), q0, HOME_Q if rest is None else rest, iters=iters)
+                      np.asarray(rot, dtype=float), q0, np.asarray(HOME_Q if rest is None else rest, dtype=float), iters=iters)
 
