@@ -21,7 +21,7 @@ from tactilecli.errors import DatasetError
 from tactilecli.labels import AXES
 from tactilecli.policy.act.keys import ACTION, ACTION_IS_PAD, EXT, MEL, QPOS, SEGMENT, TCP, WRIST
 
-__all__ = ["DemoSet", "DemoSampler", "open_demos", "split_segments"]
+__all__ = ["DemoSet", "DemoSampler", "action_layout", "open_demos", "split_segments"]
 
 SEGMENT_COLUMNS: tuple[str, ...] = (
     "segment_id", "episode_id", "task", "strategy", "object_id", *AXES,
@@ -151,6 +151,13 @@ def split_segments(demos: DemoSet, val_fraction: float, seed: int, *,
     if not include_failed and "expert_success" in demos.segments.columns:
         keep = demos.segments["expert_success"].fillna(True).astype(bool).to_numpy()
     return np.flatnonzero(~is_val & keep), np.flatnonzero(is_val & keep)
+
+
+def action_layout(model: Any) -> dict[str, bool]:
+    """The :class:`DemoSampler` keywords that give a model config's action rows (``tcp_action``,
+    ``object_frame``, ``tcp_blend``): what training and the diagnostics read, one way."""
+    return {"tcp_action": bool(model.tcp_action), "object_frame": bool(model.use_position),
+            "tcp_blend": bool(model.tcp_blend)}
 
 
 class DemoSampler:

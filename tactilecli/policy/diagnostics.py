@@ -97,7 +97,7 @@ def mel_reliance(run: str | Path, dataset: str | Path, *, lags: Sequence[int] = 
 
     from tactilecli.policy.act.keys import ACTION_IS_PAD, MEL, SEGMENT
     from tactilecli.policy.act.processing import make_batch
-    from tactilecli.policy.data import DemoSampler, split_segments
+    from tactilecli.policy.data import DemoSampler, action_layout, split_segments
 
     if rows < 1 or any(int(k) < 1 for k in lags):
         raise ConfigError(f"rows={rows}, lags={list(lags)}: expected at least one row and lags >= 1 step")
@@ -113,9 +113,7 @@ def mel_reliance(run: str | Path, dataset: str | Path, *, lags: Sequence[int] = 
     train_ids, val_ids = split_segments(demos, cfg.train.val_fraction, cfg.seed,
                                         include_failed=cfg.train.include_failed)
     ids = val_ids if len(val_ids) else np.r_[train_ids, val_ids]
-    sampler = DemoSampler(demos, ids, cfg.model.chunk_size, images=vision, mel=True,
-                          tcp_action=cfg.model.tcp_action, object_frame=cfg.model.use_position,
-                          tcp_blend=cfg.model.tcp_blend)
+    sampler = DemoSampler(demos, ids, cfg.model.chunk_size, images=vision, mel=True, **action_layout(cfg.model))
     if len(sampler) == 0:
         raise ConfigError(f"{dataset}: no demonstration step to measure")
     rng = np.random.default_rng(seed)

@@ -51,7 +51,7 @@ class PolicyRunner:
         self.vision = self.cfg.obs == "vision"
         idle = policy.doc.get("idle_action") if isinstance(getattr(policy, "doc", None), dict) else None
         self.idle_action = np.asarray(idle, np.float32) if idle is not None else None
-        self.tcp_action = bool(getattr(self.cfg, "tcp_action", False))
+        self.tcp_action = self.cfg.tcp_action
         self.chunk_times_ms: list[float] = []
         self.ik_times_ms: list[float] = []
         self.ik_errors_m: list[float] = []
@@ -108,7 +108,7 @@ class PolicyRunner:
         origin = self._xyz[0] if self.cfg.use_position else np.zeros(3, np.float32)
         rel = np.asarray(chunk[:, 8:11], np.float32)
         pos = rel + origin
-        if getattr(self.cfg, "tcp_blend", False):
+        if self.cfg.tcp_blend:
             # the object frame near the object, the base frame far from it (model.tcp_blend)
             near, far = self.cfg.blend_near_m, self.cfg.blend_far_m
             w = np.clip((far - np.linalg.norm(rel[:, :2], axis=1)) / (far - near), 0.0, 1.0)[:, None]

@@ -40,7 +40,7 @@ from tactilecli.policy.checkpoint import (
     save_weights,
 )
 from tactilecli.policy.context import ContextProvider, make_provider
-from tactilecli.policy.data import DemoSampler, DemoSet, open_demos, split_segments
+from tactilecli.policy.data import DemoSampler, DemoSet, action_layout, open_demos, split_segments
 from tactilecli.progress import ProgressFn
 from tactilecli.train.distributed import Dist
 
@@ -179,8 +179,7 @@ def train_policy(
     vision = cfg.model.obs == "vision"
     if not vision:
         demos.with_tcp()
-    frame = {"tcp_action": cfg.model.tcp_action, "object_frame": cfg.model.use_position,
-             "tcp_blend": cfg.model.tcp_blend}
+    frame = action_layout(cfg.model)
     train_s = DemoSampler(demos, train_ids, chunk, images=vision, mel=cfg.model.use_vibro, **frame)
     val_s = DemoSampler(demos, val_ids, chunk, images=vision, mel=cfg.model.use_vibro, **frame)
     if len(train_s) < tcfg.batch_size:
